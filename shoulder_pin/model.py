@@ -1,0 +1,329 @@
+"""The model at the bottom of the data flow: files → frozen data + Pinocchio models.
+
+:class:`Model` is read-only after construction. It holds
+
+* two Pinocchio models of the same chain, built from ``shoulder.urdf``: ``pin_revolute`` exactly as
+  the URDF says (each ball a triplet of revolute joints) and ``pin_spherical``, in which each triplet
+  is one ``JointModelSpherical`` (configuration = unit quaternion ``(x, y, z, w)`` of the child body
+  frame in the parent body frame, tangent = the child's angular velocity relative to the parent in the
+  child frame, generalized force = the 3-D moment in the child frame). The statics use the spherical
+  model, so nothing inherits the YXY Euler singularity at GH elevation 0;
+* the muscles, wrap obstacles, joint centres, scapulothoracic ellipsoid and aliases from
+  ``muscles.yaml`` as frozen dataclasses.
+
+Frames: every position is in metres in the named body's frame (the source model's body frames:
+X anterior, Y superior, Z to the right for the thorax).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import defusedxml.ElementTree as SafeET
+import numpy as np
+import pinocchio as pin
+
+from shoulder_pin.errors import ModelFileError, UnknownNameError
+from shoulder_pin.io.model_file import load_model_file
+
+__all__ = [
+    "BALL_JOINTS",
+    "BODIES",
+    "DEFAULT_BODY_MASS_KG",
+    "BallJoint",
+    "FixedPoint",
+    "Model",
+    "MovingPoint",
+    "Muscle",
+    "Obstacle",
+    "ThoracicEllipsoid",
+    "WrapSpec",
+    "default_model_files",
+]
+
+#: Bodies of the chain, base first.
+BODIES = ("thorax", "clavicle", "scapula", "humerus", "ulna", "radius", "hand")
+#: Ball joints in chain order; generalized-velocity rows 0–2, 3–5, 6–8 of the spherical model.
+BALL_JOINTS = ("sc", "ac", "gh")
+#: Default body mass [kg]: the source model's arm (humerus + ulna + radius + hand = 3.53 kg) is
+#: 5.04 % of it, inside the 4.5–5.5 % of de Leva 1996 (4.9 %) and Dempster (5.0 %).
+DEFAULT_BODY_MASS_KG = 70.0
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    """A path point fixed on ``body`` at ``location`` [m, body frame]."""
+
+    name: str
+    body: str
+    location: np.ndarray
+
+
+@dataclass(frozen=True)
+class MovingPoint:
+    """A path point on ``body`` whose coordinates are splines of an OpenSim coordinate.
+
+    ``knots_x[i]`` [rad] and ``knots_y[i]`` [m] are the spline knots of axis i (x, y, z) and
+    ``scale[i]`` its multiplier (OpenSim ``MultiplierFunction``); with two knots the spline is a line.
+    """
+
+    name: str
+    body: str
+    coordinate: str
+    knots_x: tuple[np.ndarray, np.ndarray, np.ndarray]
+    knots_y: tuple[np.ndarray, np.ndarray, np.ndarray]
+    scale: np.ndarray
+
+
+@dataclass(frozen=True)
+class WrapSpec:
+    """One wrap of a muscle: the obstacle's name and OpenSim's ellipsoid method name."""
+
+    obstacle: str
+    method: str = "hybrid"
+
+
+@dataclass(frozen=True)
+class Muscle:
+    """A muscle-tendon unit: path and Hill parameters (SI units)."""
+
+    name: str
+    points: tuple[FixedPoint | MovingPoint, ...]
+    wraps: tuple[WrapSpec, ...]
+    max_isometric_force: float  # F0 [N]
+    optimal_fiber_length: float  # [m]
+    tendon_slack_length: float  # [m]
+    pennation_angle: float  # at optimal fibre length [rad]
+    max_contraction_velocity: float  # [optimal fibre lengths / s]
+    rigid_tendon_in_source: bool
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A wrap obstacle fixed to ``body``: frame ``(rotation, translation)`` in the body frame.
+
+    ``kind`` is ``sphere`` (``radius``), ``cylinder`` (``radius``, ``length``, axis = local z) or
+    ``ellipsoid`` (``radii`` along local x, y, z). ``quadrant`` follows OpenSim ("all", "+x", "-y", …).
+    """
+
+    name: str
+    kind: str
+    body: str
+    rotation: np.ndarray
+    translation: np.ndarray
+    quadrant: str
+    active: bool
+    radius: float = 0.0
+    length: float = 0.0
+    radii: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(frozen=True)
+class BallJoint:
+    """A ball joint: its centre in the parent and in the child body frame [m]."""
+
+    name: str
+    parent: str
+    child: str
+    centre_in_parent: np.ndarray
+    centre_in_child: np.ndarray
+
+
+@dataclass(frozen=True)
+class ThoracicEllipsoid:
+    """The source's scapulothoracic ellipsoid, in the thorax frame (centre [m], radii [m], rotation)."""
+
+    centre: np.ndarray
+    radii: np.ndarray
+    rotation: np.ndarray
+    landmarks: tuple[str, ...]
+
+
+def _arr(values: Any) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def default_model_files() -> tuple[Path, Path]:
+    """Paths of the packaged ``shoulder.urdf`` and ``muscles.yaml`` (works from a wheel too)."""
+    root = resources.files("shoulder_pin.urdf")
+    return Path(str(root / "shoulder.urdf")), Path(str(root / "muscles.yaml"))
+
+
+def _spherical_from_revolute(rev: pin.Model) -> tuple[pin.Model, dict[int, int]]:
+    """Rebuild the chain with one spherical joint per revolute triplet (same frames and inertias).
+
+    Returns the new model and the map (revolute joint id → spherical joint id) for the joints that
+    carry bodies (the third joint of each triplet, the elbow, the forearm).
+    """
+    sph = pin.Model()
+    sph.name = rev.name + "_spherical"
+    sph.gravity = rev.gravity
+    jmap = {0: 0}
+    names = list(rev.names)
+    for key in BALL_JOINTS:
+        first, third = names.index(f"{key}_1_y"), None
+        for jid in range(first, first + 3):
+            if rev.names[jid].startswith(f"{key}_3_"):
+                third = jid
+        if third is None:
+            raise ModelFileError(f"URDF: the {key} ball must be three revolute joints {key}_1_y, {key}_2_x, {key}_3_*")
+        parent = jmap[rev.parents[first]]
+        jid_new = sph.addJoint(parent, pin.JointModelSpherical(), rev.jointPlacements[first], key)
+        sph.appendBodyToJoint(jid_new, rev.inertias[third], pin.SE3.Identity())
+        jmap[third] = jid_new
+    for name in ("elbow_flexion", "pro_sup"):
+        jid = names.index(name)
+        parent = jmap[rev.parents[jid]]
+        new = sph.addJoint(parent, rev.joints[jid].extract(), rev.jointPlacements[jid], name)
+        sph.lowerPositionLimit[sph.idx_qs[new]] = rev.lowerPositionLimit[rev.idx_qs[jid]]
+        sph.upperPositionLimit[sph.idx_qs[new]] = rev.upperPositionLimit[rev.idx_qs[jid]]
+        sph.appendBodyToJoint(new, rev.inertias[jid], pin.SE3.Identity())
+        jmap[jid] = new
+    for frame in rev.frames:
+        if frame.parentJoint not in jmap or frame.name == "universe" or frame.type == pin.FrameType.JOINT:
+            continue
+        if sph.existFrame(frame.name):
+            continue
+        sph.addFrame(pin.Frame(frame.name, jmap[frame.parentJoint], frame.placement, pin.FrameType.OP_FRAME))
+    return sph, jmap
+
+
+def _urdf_link_masses(path: Path) -> dict[str, float]:
+    """Mass [kg] of each body link of the URDF, read from its ``<inertial>`` block (parsed safely)."""
+    root = SafeET.fromstring(path.read_bytes())
+    masses = {}
+    for link in root.iter("link"):
+        mass = link.find("inertial/mass")
+        if link.get("name") in BODIES:
+            masses[link.get("name")] = float(mass.get("value")) if mass is not None else 0.0
+    return masses
+
+
+class Model:
+    """Frozen shoulder model: Pinocchio chain + muscle data. Build it with :func:`shoulder_pin.load_model`.
+
+    Attributes:
+        muscle_names: the source's muscle names in source order.
+        body_mass: the subject's body mass [kg] (default 70 kg), used for % BW outputs.
+        pin_spherical / pin_revolute: the two Pinocchio models (see module docstring).
+    """
+
+    def __init__(self, urdf_path: str | Path | None = None, muscles_path: str | Path | None = None,
+                 *, body_mass: float = DEFAULT_BODY_MASS_KG):
+        default_urdf, default_yaml = default_model_files()
+        self.urdf_path = Path(urdf_path) if urdf_path is not None else default_urdf
+        if muscles_path is None:
+            muscles_path = self.urdf_path.with_name("muscles.yaml") if urdf_path is not None else default_yaml
+        self.muscles_path = Path(muscles_path)
+        if not self.urdf_path.is_file():
+            raise ModelFileError(f"URDF file not found: {self.urdf_path}")
+        if not (np.isfinite(body_mass) and body_mass > 0):
+            raise ModelFileError(f"body_mass must be a positive number of kg, got {body_mass!r}")
+        self.body_mass = float(body_mass)
+        try:
+            self.pin_revolute = pin.buildModelFromUrdf(str(self.urdf_path))
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on malformed URDF
+            raise ModelFileError(f"{self.urdf_path}: Pinocchio cannot read this URDF ({exc})") from None
+        missing = [b for b in BODIES if not self.pin_revolute.existFrame(b)]
+        if missing:
+            raise ModelFileError(f"{self.urdf_path}: links {missing} are missing; expected {list(BODIES)}")
+        self.pin_spherical, self._joint_map = _spherical_from_revolute(self.pin_revolute)
+        self.body_masses = _urdf_link_masses(self.urdf_path)
+        self.pin_data = self.pin_spherical.createData()
+        raw = load_model_file(self.muscles_path)
+        self.source: dict[str, Any] = dict(raw["source"])
+        self.gravity = _arr(raw["gravity"])
+        self.joints = {k: BallJoint(k, v["parent"], v["child"], _arr(v["centre_in_parent"]), _arr(v["centre_in_child"]))
+                       for k, v in raw["joints"].items()}
+        self.coordinates: dict[str, dict[str, Any]] = raw["coordinates"]
+        st = raw["scapulothoracic"]
+        self.thoracic_ellipsoid = ThoracicEllipsoid(_arr(st["centre"]), _arr(st["radii"]), _arr(st["rotation"]),
+                                                    tuple(st["landmarks"]))
+        self.obstacles = {w["name"]: Obstacle(w["name"], w["type"], w["body"], _arr(w["rotation"]),
+                                              _arr(w["translation"]), w["quadrant"], w["active"],
+                                              float(w.get("radius", 0.0)), float(w.get("length", 0.0)),
+                                              _arr(w.get("radii", [0.0, 0.0, 0.0])))
+                          for w in raw["wrap_objects"]}
+        self.muscles = tuple(self._muscle(m) for m in raw["muscles"])
+        self.muscle_names = tuple(m.name for m in self.muscles)
+        self.aliases: dict[str, tuple[str, ...]] = {k: tuple(v) for k, v in raw["aliases"].items()}
+        self.landmark_names = tuple(  # the source's markers: links hung from a '<name>_marker' fixed joint
+            f.name[: -len("_marker")] for f in self.pin_revolute.frames
+            if f.type == pin.FrameType.FIXED_JOINT and f.name.endswith("_marker")
+        )
+        self.frame_ids = {f.name: i for i, f in enumerate(self.pin_spherical.frames)}
+        self.body_joint = {b: self.pin_spherical.frames[self.frame_ids[b]].parentJoint for b in BODIES}
+        self.nv = self.pin_spherical.nv
+
+    def _muscle(self, m: dict[str, Any]) -> Muscle:
+        points: list[FixedPoint | MovingPoint] = []
+        for p in m["points"]:
+            if p["body"] not in BODIES:
+                raise ModelFileError(f"muscle {m['name']}: point {p['name']} on unknown body {p['body']!r}; bodies: {BODIES}")
+            if "location" in p:
+                points.append(FixedPoint(p["name"], p["body"], _arr(p["location"])))
+            else:
+                if p["coordinate"] not in self.coordinates:
+                    raise ModelFileError(f"muscle {m['name']}: moving point {p['name']} depends on unknown "
+                                         f"coordinate {p['coordinate']!r}; known: {sorted(self.coordinates)}")
+                points.append(MovingPoint(p["name"], p["body"], p["coordinate"],
+                                          tuple(_arr(p[a]["x"]) for a in "xyz"),  # type: ignore[arg-type]
+                                          tuple(_arr(p[a]["y"]) for a in "xyz"),  # type: ignore[arg-type]
+                                          _arr([p[a]["scale"] for a in "xyz"])))
+        return Muscle(m["name"], tuple(points), tuple(WrapSpec(w["object"], w["method"]) for w in m["wraps"]),
+                      float(m["max_isometric_force"]), float(m["optimal_fiber_length"]),
+                      float(m["tendon_slack_length"]), float(m["pennation_angle"]),
+                      float(m.get("max_contraction_velocity", 10.0)), bool(m.get("rigid_tendon_in_source", False)))
+
+    # -- names ---------------------------------------------------------------------------------
+    @property
+    def n_muscles(self) -> int:
+        return len(self.muscles)
+
+    def muscle_index(self, name: str) -> int:
+        """Index of a muscle by source name or single-muscle alias (e.g. ``DLTa``)."""
+        if name in self.muscle_names:
+            return self.muscle_names.index(name)
+        targets = self.aliases.get(name)
+        if targets is not None and len(targets) == 1:
+            return self.muscle_names.index(targets[0])
+        raise UnknownNameError("muscle", name, list(self.muscle_names) + sorted(self.aliases))
+
+    def muscle_group(self, name: str) -> tuple[int, ...]:
+        """Indices of the muscles a name stands for (a source name, or an alias such as ``SUPR``)."""
+        if name in self.muscle_names:
+            return (self.muscle_names.index(name),)
+        if name in self.aliases:
+            return tuple(self.muscle_names.index(t) for t in self.aliases[name])
+        raise UnknownNameError("muscle", name, list(self.muscle_names) + sorted(self.aliases))
+
+    def check_body(self, body: str) -> str:
+        if body not in BODIES:
+            raise UnknownNameError("body", body, BODIES)
+        return body
+
+    def check_landmark(self, name: str) -> str:
+        if name not in self.landmark_names and name not in BODIES:
+            raise UnknownNameError("landmark", name, self.landmark_names)
+        return name
+
+    def landmark_location(self, name: str) -> tuple[str, np.ndarray]:
+        """The body a landmark is fixed to and its location there [m, body frame]."""
+        self.check_landmark(name)
+        frame = self.pin_spherical.frames[self.frame_ids[name]]
+        for body in BODIES:
+            bframe = self.pin_spherical.frames[self.frame_ids[body]]
+            if bframe.parentJoint == frame.parentJoint:
+                local = bframe.placement.actInv(frame.placement).translation
+                return body, np.array(local)
+        raise ModelFileError(f"landmark {name} is not attached to any body")  # pragma: no cover
+
+    @property
+    def arm_mass(self) -> float:
+        """Mass of humerus + ulna + radius + hand [kg]."""
+        return float(sum(self.body_masses[b] for b in ("humerus", "ulna", "radius", "hand")))

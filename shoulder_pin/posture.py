@@ -1,0 +1,280 @@
+"""Postures: the relative rotations of the chain, and their other forms.
+
+A :class:`Posture` holds the three ball rotations (each a 3×3 matrix of the child body frame in the
+parent body frame: clavicle in thorax, scapula in clavicle, humerus in scapula) and the elbow and
+forearm angles [rad]. It converts to
+
+* the spherical Pinocchio configuration ``q`` (14: three quaternions ``(x, y, z, w)`` + elbow + forearm),
+* the revolute URDF configuration (11: SC Y–X–Z, AC Y–X–Z, GH Y–X–Y body-axis angles + elbow + forearm),
+* ISB angles (Wu et al. 2005) of the landmark-based anatomical frames (:func:`isb_angles`),
+
+and back (:func:`posture_from_q`, :func:`posture_from_revolute`, :func:`posture_from_isb`).
+
+Anatomical frames (Wu et al. 2005, J Biomech 38:981), built from the source model's markers:
+
+* thorax: origin IJ; Y from mid(PX, T8) to mid(IJ, C7); Z normal to the plane of IJ, C7 and mid(PX, T8),
+  pointing right; X = Y × Z (forward);
+* clavicle: Z from SC to AC (markers ``sc``, ``acc``); X = Y_thorax × Z and Y = Z × X, evaluated with the
+  clavicle body frame aligned with the thorax (two landmarks do not define axial rotation, so the frame
+  is fixed to the bone at that reference);
+* scapula: origin AA; Z from TS to AA; X normal to the plane AI–AA–TS pointing forward; Y = Z × X;
+* humerus: origin GH (humerus body origin); Y from mid(EL, EM) to GH; X normal to the plane EL–EM–GH
+  pointing forward; Z = X × Y.
+
+ISB angles: clavicle and scapula relative to the thorax in the Y–X–Z sequence, humerus relative to the
+thorax in Y–X–Y (plane of elevation, elevation, axial rotation), intrinsic, degrees by default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from shoulder_pin.errors import PostureError, UnknownNameError
+from shoulder_pin.model import BALL_JOINTS, BODIES, Model
+from shoulder_pin.rotations import as_rotation_matrix, euler_from_matrix, matrix_from_euler, quaternion_from_matrix
+
+__all__ = [
+    "ISB_SEQUENCES",
+    "Posture",
+    "anatomical_axes",
+    "body_pose",
+    "forward_kinematics",
+    "isb_angles",
+    "landmark_position",
+    "posture_from_isb",
+    "posture_from_q",
+    "posture_from_revolute",
+    "posture_from_rotations",
+]
+
+#: Euler sequence of each ISB angle set (intrinsic).
+ISB_SEQUENCES = {"clavicle": "YXZ", "scapula": "YXZ", "humerus": "YXY", "ac": "YXZ", "gh": "YXY"}
+_URDF_SEQUENCES = {"sc": "YXZ", "ac": "YXZ", "gh": "YXY"}
+
+
+@dataclass(frozen=True, eq=False)
+class Posture:
+    """One posture of the chain.
+
+    Attributes:
+        sc: rotation of the clavicle body frame in the thorax body frame (3×3).
+        ac: rotation of the scapula body frame in the clavicle body frame (3×3).
+        gh: rotation of the humerus body frame in the scapula body frame (3×3).
+        elbow_flexion: elbow flexion [rad] about the source's elbow axis.
+        pro_sup: forearm pronation–supination [rad] about the source's radio-ulnar axis.
+    """
+
+    sc: np.ndarray
+    ac: np.ndarray
+    gh: np.ndarray
+    elbow_flexion: float = 0.0
+    pro_sup: float = 0.0
+
+    def rotation(self, joint: str) -> np.ndarray:
+        """The rotation of ball ``joint`` (``"sc"``, ``"ac"`` or ``"gh"``)."""
+        if joint not in BALL_JOINTS:
+            raise UnknownNameError("ball joint", joint, BALL_JOINTS)
+        return getattr(self, joint)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Configuration of the spherical Pinocchio model (14,): quaternions (x, y, z, w), elbow, forearm."""
+        return np.concatenate([quaternion_from_matrix(self.sc), quaternion_from_matrix(self.ac),
+                               quaternion_from_matrix(self.gh), [self.elbow_flexion, self.pro_sup]])
+
+    @property
+    def q_revolute(self) -> np.ndarray:
+        """Configuration of the URDF's revolute model (11,) [rad]: SC YXZ, AC YXZ, GH YXY, elbow, forearm.
+
+        At GH elevation 0 the Y–X–Y angles are degenerate: the third is set to 0 (the rotation is kept).
+        """
+        angles = [euler_from_matrix(_URDF_SEQUENCES[j], self.rotation(j)) for j in BALL_JOINTS]
+        return np.concatenate(angles + [np.array([self.elbow_flexion, self.pro_sup])])
+
+    def quaternions(self, *, scalar_first: bool = False) -> dict[str, np.ndarray]:
+        """The three ball rotations as unit quaternions."""
+        return {j: quaternion_from_matrix(self.rotation(j), scalar_first=scalar_first) for j in BALL_JOINTS}
+
+
+def _check_angle(value: Any, name: str, model: Model | None) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise PostureError(f"{name}: expected a number [rad], got {value!r}") from None
+    if not np.isfinite(v):
+        raise PostureError(f"{name}: must be finite, got {v}")
+    if model is not None and name in model.coordinates:
+        lo, hi = model.coordinates[name]["range"]
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            raise PostureError(f"{name} = {v:.4f} rad is outside the model's range [{lo:.4f}, {hi:.4f}] rad")
+    return v
+
+
+def posture_from_rotations(sc: Any, ac: Any, gh: Any, elbow_flexion: float = 0.0, pro_sup: float | None = None,
+                           *, model: Model | None = None, scalar_first: bool = False) -> Posture:
+    """Build a posture from the three relative rotations (3×3 matrices or unit quaternions).
+
+    Args:
+        sc, ac, gh: clavicle in thorax, scapula in clavicle, humerus in scapula (body frames).
+        elbow_flexion: [rad]. pro_sup: [rad]; ``None`` takes the model's default (the source's).
+        model: when given, elbow and forearm angles are checked against its ranges.
+        scalar_first: quaternions are ``(w, x, y, z)`` instead of ``(x, y, z, w)``.
+
+    Raises:
+        PostureError: a rotation is not finite or not orthonormal, or an angle is out of range.
+    """
+    if pro_sup is None:
+        pro_sup = model.coordinates["pro_sup"]["default"] if model is not None else 0.0
+    return Posture(
+        sc=_frozen(as_rotation_matrix(sc, "sc (clavicle in thorax)", scalar_first=scalar_first)),
+        ac=_frozen(as_rotation_matrix(ac, "ac (scapula in clavicle)", scalar_first=scalar_first)),
+        gh=_frozen(as_rotation_matrix(gh, "gh (humerus in scapula)", scalar_first=scalar_first)),
+        elbow_flexion=_check_angle(elbow_flexion, "elbow_flexion", model),
+        pro_sup=_check_angle(pro_sup, "pro_sup", model),
+    )
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def posture_from_q(q: Any, model: Model | None = None) -> Posture:
+    """Posture from a spherical-model configuration (14,) (quaternions (x, y, z, w), elbow, forearm)."""
+    arr = np.asarray(q, dtype=float)
+    if arr.shape != (14,):
+        raise PostureError(f"q: expected 14 numbers (3 quaternions x,y,z,w + elbow + forearm), got shape {arr.shape}")
+    return posture_from_rotations(arr[0:4], arr[4:8], arr[8:12], arr[12], arr[13], model=model)
+
+
+def posture_from_revolute(q: Any, model: Model | None = None) -> Posture:
+    """Posture from the URDF revolute configuration (11,) [rad]."""
+    arr = np.asarray(q, dtype=float)
+    if arr.shape != (11,) or not np.all(np.isfinite(arr)):
+        raise PostureError(f"revolute q: expected 11 finite angles [rad], got {arr!r}")
+    rots = [matrix_from_euler(_URDF_SEQUENCES[j], arr[3 * i: 3 * i + 3]) for i, j in enumerate(BALL_JOINTS)]
+    return posture_from_rotations(*rots, arr[9], arr[10], model=model)
+
+
+# -- kinematics --------------------------------------------------------------------------------------
+
+def forward_kinematics(model: Model, posture: Posture, data: pin.Data | None = None) -> pin.Data:
+    """Run Pinocchio forward kinematics and frame placements; returns the data (thorax = world)."""
+    data = model.pin_data if data is None else data
+    pin.framesForwardKinematics(model.pin_spherical, data, posture.q)
+    return data
+
+
+def body_pose(model: Model, posture: Posture, body: str) -> np.ndarray:
+    """Pose of ``body``'s frame in the thorax frame as a 4×4 homogeneous matrix [m]."""
+    model.check_body(body)
+    data = forward_kinematics(model, posture)
+    return np.array(data.oMf[model.frame_ids[body]].homogeneous)
+
+
+def landmark_position(model: Model, posture: Posture, name: str) -> np.ndarray:
+    """Position of a landmark (a source marker, or a body origin) in the thorax frame [m]."""
+    model.check_landmark(name)
+    data = forward_kinematics(model, posture)
+    return np.array(data.oMf[model.frame_ids[name]].translation)
+
+
+# -- anatomical frames and ISB angles ------------------------------------------------------------------
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def anatomical_axes(model: Model) -> dict[str, np.ndarray]:
+    """ISB anatomical axes of each segment as columns of a rotation in that segment's body frame."""
+    cached = getattr(model, "_anatomical_axes", None)
+    if cached is not None:
+        return cached
+    loc = {n: model.landmark_location(n)[1] for n in ("ij", "c7", "t8", "px", "sc", "acc", "aa", "ts", "ai",
+                                                      "EpL", "EpM", "gu")}
+    y_t = _unit(0.5 * (loc["ij"] + loc["c7"]) - 0.5 * (loc["px"] + loc["t8"]))
+    z_t = _unit(np.cross(loc["c7"] - loc["ij"], 0.5 * (loc["px"] + loc["t8"]) - loc["ij"]))
+    if z_t[2] < 0:
+        z_t = -z_t
+    x_t = np.cross(y_t, z_t)
+    z_t = np.cross(x_t, y_t)
+    z_c = _unit(loc["acc"] - loc["sc"])
+    x_c = _unit(np.cross(y_t, z_c))
+    y_c = np.cross(z_c, x_c)
+    z_s = _unit(loc["aa"] - loc["ts"])
+    x_s = _unit(np.cross(loc["aa"] - loc["ts"], loc["ai"] - loc["ts"]))
+    x_s = _unit(x_s - z_s * (x_s @ z_s))
+    y_s = np.cross(z_s, x_s)
+    y_h = _unit(loc["gu"] - 0.5 * (loc["EpL"] + loc["EpM"]))
+    x_h = _unit(np.cross(y_h, loc["EpL"] - loc["EpM"]))
+    z_h = np.cross(x_h, y_h)
+    axes = {name: np.column_stack(cols) for name, cols in
+            (("thorax", (x_t, y_t, z_t)), ("clavicle", (x_c, y_c, z_c)),
+             ("scapula", (x_s, y_s, z_s)), ("humerus", (x_h, y_h, z_h)))}
+    object.__setattr__(model, "_anatomical_axes", axes)
+    return axes
+
+
+def _body_rotations(posture: Posture) -> dict[str, np.ndarray]:
+    clav = posture.sc
+    scap = clav @ posture.ac
+    return {"thorax": np.eye(3), "clavicle": clav, "scapula": scap, "humerus": scap @ posture.gh}
+
+
+def isb_angles(model: Model, posture: Posture, *, degrees: bool = True) -> dict[str, np.ndarray]:
+    """ISB angles of the anatomical frames.
+
+    Returns:
+        ``clavicle`` and ``scapula`` relative to the thorax (Y–X–Z), ``humerus`` relative to the thorax
+        (Y–X–Y: plane of elevation, elevation, axial rotation), and the joint angles ``ac`` (scapula in
+        clavicle, Y–X–Z) and ``gh`` (humerus in scapula, Y–X–Y); degrees unless ``degrees=False``.
+        Y–X–Y angles take the ISB branch in which elevation is negative (arm raised ⇒ b < 0).
+    """
+    axes = anatomical_axes(model)
+    rot = _body_rotations(posture)
+    anat = {seg: rot[seg] @ axes[seg] for seg in rot}
+    rel = {"clavicle": anat["thorax"].T @ anat["clavicle"], "scapula": anat["thorax"].T @ anat["scapula"],
+           "humerus": anat["thorax"].T @ anat["humerus"], "ac": anat["clavicle"].T @ anat["scapula"],
+           "gh": anat["scapula"].T @ anat["humerus"]}
+    out = {k: euler_from_matrix(ISB_SEQUENCES[k], R, degrees=False) for k, R in rel.items()}
+    for k in ("humerus", "gh"):  # ISB: elevation is negative, so use the Y–X–Y branch with b ≤ 0
+        a, b, c = out[k]
+        if b > 0:
+            out[k] = np.array([_wrap(a + np.pi), -b, _wrap(c + np.pi)])
+    return {k: np.rad2deg(v) if degrees else v for k, v in out.items()}
+
+
+def _wrap(angle: float) -> float:
+    """Angle wrapped to (−π, π]."""
+    return float(-((-angle + np.pi) % (2 * np.pi) - np.pi))
+
+
+def posture_from_isb(model: Model, clavicle: Any, scapula: Any, humerus: Any, elbow_flexion: float = 0.0,
+                     pro_sup: float | None = None, *, degrees: bool = True) -> Posture:
+    """Posture from thorax-relative ISB angles of clavicle (YXZ), scapula (YXZ) and humerus (YXY).
+
+    Elbow and forearm angles are in the same unit as the ISB angles (degrees by default).
+    """
+    axes = anatomical_axes(model)
+    conv = np.deg2rad if degrees else (lambda x: x)
+    R_t = axes["thorax"]
+    bodies = {}
+    for seg, angles in (("clavicle", clavicle), ("scapula", scapula), ("humerus", humerus)):
+        bodies[seg] = R_t @ matrix_from_euler(ISB_SEQUENCES[seg], angles, degrees=degrees) @ axes[seg].T
+    ps = None if pro_sup is None else float(conv(pro_sup))
+    return posture_from_rotations(bodies["clavicle"], bodies["clavicle"].T @ bodies["scapula"],
+                                  bodies["scapula"].T @ bodies["humerus"], float(conv(elbow_flexion)), ps,
+                                  model=model)
+
+
+def body_rotations(posture: Posture) -> dict[str, np.ndarray]:
+    """Rotation of each shoulder body frame in the thorax frame."""
+    return _body_rotations(posture)
+
+
+assert set(BODIES) >= {"thorax", "clavicle", "scapula", "humerus"}

@@ -1,0 +1,86 @@
+"""Rotation helpers: validation, Euler sequences, quaternions (thin wrappers over scipy).
+
+Conventions: a rotation matrix ``R`` maps child-frame coordinates to parent-frame coordinates.
+Euler sequences are intrinsic (each rotation about the axis of the frame produced by the previous
+ones): ``"YXZ"`` means ``R = Ry(a) @ Rx(b) @ Rz(c)``. Quaternions are ``(x, y, z, w)`` like Pinocchio,
+scipy and ROS unless ``scalar_first=True``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from shoulder_pin.errors import PostureError
+
+__all__ = ["as_rotation_matrix", "check_rotation", "euler_from_matrix", "matrix_from_euler", "quaternion_from_matrix"]
+
+#: Largest accepted deviation of RᵀR from I (and of |q| from 1) for user input.
+ORTHONORMAL_TOL = 1e-6
+
+
+def check_rotation(R: object, what: str = "rotation") -> np.ndarray:
+    """Return ``R`` as a float (3, 3) array after checking it is a finite proper rotation.
+
+    Raises:
+        PostureError: not 3×3, not finite, not orthonormal within 1e-6, or a reflection.
+    """
+    try:
+        M = np.asarray(R, dtype=float)
+    except (TypeError, ValueError):
+        raise PostureError(f"{what}: expected a 3×3 rotation matrix, got {type(R).__name__}") from None
+    if M.shape != (3, 3):
+        raise PostureError(f"{what}: expected a 3×3 rotation matrix, got shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise PostureError(f"{what}: contains NaN or infinity")
+    err = np.abs(M.T @ M - np.eye(3)).max()
+    if err > ORTHONORMAL_TOL:
+        raise PostureError(f"{what}: not orthonormal (max |RᵀR − I| = {err:.2e} > {ORTHONORMAL_TOL:g})")
+    if np.linalg.det(M) < 0:
+        raise PostureError(f"{what}: is a reflection (det = −1), not a rotation")
+    return M
+
+
+def as_rotation_matrix(value: object, what: str = "rotation", *, scalar_first: bool = False) -> np.ndarray:
+    """Accept a 3×3 rotation matrix or a unit quaternion (4,) and return the matrix.
+
+    A quaternion is ``(x, y, z, w)`` (``scalar_first=False``) or ``(w, x, y, z)``; its norm must be 1
+    within 1e-6 (IMU output is), and it is then normalised exactly.
+    """
+    arr = np.asarray(value, dtype=float) if not isinstance(value, Rotation) else value.as_matrix()
+    if arr.shape == (4,):
+        if not np.all(np.isfinite(arr)):
+            raise PostureError(f"{what}: quaternion contains NaN or infinity")
+        norm = float(np.linalg.norm(arr))
+        if abs(norm - 1.0) > ORTHONORMAL_TOL:
+            raise PostureError(f"{what}: quaternion norm is {norm:.9f}, expected 1 (±{ORTHONORMAL_TOL:g})")
+        q = arr / norm
+        if scalar_first:
+            q = np.array([q[1], q[2], q[3], q[0]])
+        return Rotation.from_quat(q).as_matrix()
+    return check_rotation(arr, what)
+
+
+def matrix_from_euler(sequence: str, angles: object, *, degrees: bool = False) -> np.ndarray:
+    """Rotation matrix of an intrinsic Euler ``sequence`` (e.g. ``"YXZ"``, ``"YXY"``)."""
+    a = np.asarray(angles, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise PostureError(f"Euler angles for {sequence}: expected 3 finite numbers, got {angles!r}")
+    return Rotation.from_euler(sequence.upper(), a, degrees=degrees).as_matrix()
+
+
+def euler_from_matrix(sequence: str, R: np.ndarray, *, degrees: bool = False) -> np.ndarray:
+    """Intrinsic Euler angles of ``R`` for ``sequence``; at gimbal lock the third angle is set to 0."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # scipy warns at gimbal lock
+        return Rotation.from_matrix(R).as_euler(sequence.upper(), degrees=degrees)
+
+
+def quaternion_from_matrix(R: np.ndarray, *, scalar_first: bool = False) -> np.ndarray:
+    """Unit quaternion of ``R`` (``(x, y, z, w)`` unless ``scalar_first``), with w ≥ 0."""
+    q = Rotation.from_matrix(R).as_quat()
+    if q[3] < 0:
+        q = -q
+    return np.array([q[3], q[0], q[1], q[2]]) if scalar_first else q
