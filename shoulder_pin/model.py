@@ -193,15 +193,18 @@ def _spherical_from_revolute(rev: pin.Model) -> tuple[pin.Model, dict[int, int]]
     return sph, jmap
 
 
-def _urdf_link_masses(path: Path) -> dict[str, float]:
-    """Mass [kg] of each body link of the URDF, read from its ``<inertial>`` block (parsed safely)."""
+def _urdf_link_inertials(path: Path) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Mass [kg] and centre of mass [m, body frame] of each body link, from its ``<inertial>`` block."""
     root = SafeET.fromstring(path.read_bytes())
-    masses = {}
+    masses, coms = {}, {}
     for link in root.iter("link"):
-        mass = link.find("inertial/mass")
-        if link.get("name") in BODIES:
-            masses[link.get("name")] = float(mass.get("value")) if mass is not None else 0.0
-    return masses
+        name = link.get("name")
+        if name not in BODIES:
+            continue
+        mass, origin = link.find("inertial/mass"), link.find("inertial/origin")
+        masses[name] = float(mass.get("value", "0")) if mass is not None else 0.0
+        coms[name] = _arr([float(v) for v in origin.get("xyz", "0 0 0").split()]) if origin is not None else _arr([0, 0, 0])
+    return masses, coms
 
 
 class Model:
@@ -233,11 +236,14 @@ class Model:
         if missing:
             raise ModelFileError(f"{self.urdf_path}: links {missing} are missing; expected {list(BODIES)}")
         self.pin_spherical, self._joint_map = _spherical_from_revolute(self.pin_revolute)
-        self.body_masses = _urdf_link_masses(self.urdf_path)
+        self.body_masses, self.body_coms = _urdf_link_inertials(self.urdf_path)
         self.pin_data = self.pin_spherical.createData()
         raw = load_model_file(self.muscles_path)
         self.source: dict[str, Any] = dict(raw["source"])
         self.gravity = _arr(raw["gravity"])
+        # Pinocchio's default gravity is −Z (ROS convention); this model's is the source's, along −Y
+        for pin_model in (self.pin_revolute, self.pin_spherical):
+            pin_model.gravity = pin.Motion(np.concatenate([self.gravity, np.zeros(3)]))
         self.joints = {k: BallJoint(k, v["parent"], v["child"], _arr(v["centre_in_parent"]), _arr(v["centre_in_child"]))
                        for k, v in raw["joints"].items()}
         self.coordinates: dict[str, dict[str, Any]] = raw["coordinates"]

@@ -278,3 +278,58 @@ def body_rotations(posture: Posture) -> dict[str, np.ndarray]:
 
 
 assert set(BODIES) >= {"thorax", "clavicle", "scapula", "humerus"}
+
+
+# -- OpenSim coordinates ---------------------------------------------------------------------------
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+def opensim_gh_coordinates(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
+    """The source's GlenoHumeral coordinates (plane_elv, shoulder_elv, axial_rot) [rad] of a posture.
+
+    The source's joint is ``R_gh = Rot(a1, q1) Rot(a2, q2) Rot(a3, q3)`` (successive body-fixed
+    rotations; a1 = Y, a2 = −X, a3 nearly Y), checked against OpenSim 4.6. Of the two solutions the one
+    with shoulder_elv inside its range and the smaller |axial_rot| is returned.
+
+    Returns:
+        ``(q, dq_domega)``: the three angles, and the 3×3 matrix mapping the humerus angular velocity
+        relative to the scapula (humerus frame) to their rates.
+    """
+    coords = ("plane_elv", "shoulder_elv", "axial_rot")
+    axes = [np.asarray(a, dtype=float) for a in model.coordinates["shoulder_elv"]["axes"]]
+    a1, a2, a3 = axes
+    if not (np.allclose(a1, [0, 1, 0]) and np.allclose(a2, [-1, 0, 0])):
+        raise PostureError("GH coordinate axes of this model are not (Y, −X, a3); not supported")
+    R = posture.gh
+    v = R @ a3
+    rho = np.hypot(a3[1], a3[2])
+    phi = np.arctan2(a3[2], a3[1])
+    delta = np.arccos(np.clip(v[1] / rho, -1.0, 1.0))
+    lo, hi = model.coordinates["shoulder_elv"]["range"]
+    best: tuple[float, np.ndarray] | None = None
+    for q2 in (phi + delta, phi - delta):
+        q2 = _wrap(q2)
+        w = np.array([a3[0], a3[1] * np.cos(q2) + a3[2] * np.sin(q2), -a3[1] * np.sin(q2) + a3[2] * np.cos(q2)])
+        q1 = np.arctan2(w[2] * v[0] - w[0] * v[2], w[0] * v[0] + w[2] * v[2])
+        R3 = (_axis_rotation(a1, q1) @ _axis_rotation(a2, q2)).T @ R
+        u = np.cross(a3, [1.0, 0.0, 0.0])
+        u /= np.linalg.norm(u)
+        q3 = np.arctan2(a3 @ np.cross(u, R3 @ u), u @ (R3 @ u))
+        q = np.array([q1, q2, q3])
+        score = abs(q3) + (0.0 if lo - 1e-9 <= q2 <= hi + 1e-9 else 10.0)
+        if best is None or score < best[0]:
+            best = (score, q)
+    assert best is not None
+    q = best[1]
+    R2, R3 = _axis_rotation(a2, q[1]), _axis_rotation(a3, q[2])
+    G = np.column_stack([R3.T @ R2.T @ a1, R3.T @ a2, a3])
+    rates = np.linalg.pinv(G, rcond=1e-9)  # plane and axial rates: ill-defined at shoulder_elv = φ
+    # shoulder_elv = φ ± acos(v_y / ρ) with v = R a3, dv = R (ω × a3): a closed form that stays bounded
+    # at the coordinate's own singularity (v_y = ±ρ), where inverting G loses all precision
+    w = np.cross(a3, R.T @ np.array([0.0, 1.0, 0.0]))
+    denom = rho * np.sin(q[1] - phi)
+    rates[1] = -w / denom if abs(denom) > 1e-9 else np.zeros(3)
+    return q, rates
