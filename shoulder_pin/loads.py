@@ -1,0 +1,149 @@
+"""External loads and their generalized forces on the spherical chain.
+
+The thorax frame is the world frame and gravity acts along the model's gravity vector in it
+(``(0, −9.80665, 0)`` m/s²: trunk upright). A load is turned into a generalized force ``τ_ext`` (11,)
+on the spherical Pinocchio model (rows SC x,y,z, AC x,y,z, GH x,y,z in the child frames, elbow,
+forearm): for a force ``f`` at point ``p`` and a couple ``c``, both in the thorax frame,
+
+    τ_J = R_Jᵀ ((p − c_J) × f + c)   for each ball J proximal to the loaded body,
+
+and the axis component of the same for the revolute elbow and forearm joints: the transpose of the
+point's Pinocchio frame Jacobian (LOCAL_WORLD_ALIGNED) applied to the wrench.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+import pinocchio as pin
+
+from shoulder_pin.errors import ShoulderPinError, UnknownNameError
+from shoulder_pin.model import BODIES, Model
+
+__all__ = [
+    "FRAMES",
+    "HandLoad",
+    "Load",
+    "LoadError",
+    "PointForce",
+    "Wrench",
+    "applied_forces",
+    "generalized_force",
+]
+
+FRAMES = ("thorax", "local")
+_CHILD_BODY = (1, 2, 3, 4, 5)  # first body moved by SC, AC, GH, elbow, forearm (index into BODIES)
+
+
+class LoadError(ShoulderPinError, ValueError):
+    """A load is malformed: non-finite, unknown point or frame."""
+
+
+def _vec3(value: object, what: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise LoadError(f"{what}: expected 3 numbers, got {value!r}") from None
+    if not np.all(np.isfinite(v)):
+        raise LoadError(f"{what}: must be finite, got {v}")
+    return v
+
+
+@dataclass(frozen=True)
+class HandLoad:
+    """A mass held in the hand [kg]: its weight acts at the hand's centre of mass."""
+
+    mass_kg: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.mass_kg) and self.mass_kg >= 0):
+            raise LoadError(f"HandLoad.mass_kg must be a finite mass ≥ 0 kg, got {self.mass_kg!r}")
+
+
+@dataclass(frozen=True)
+class PointForce:
+    """A force [N] at a landmark (e.g. ``"centelbow"``) or at ``(body, point)`` with point [m, body frame].
+
+    ``frame="thorax"`` (default) gives the force in the thorax frame; ``"local"`` in the body's frame.
+    """
+
+    where: Union[str, tuple[str, object]]
+    force: object
+    frame: str = "thorax"
+
+    def __post_init__(self) -> None:
+        _vec3(self.force, "PointForce.force")
+        if self.frame not in FRAMES:
+            raise UnknownNameError("frame", self.frame, FRAMES)
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """A force [N] and a couple [N·m] at the origin of ``body``'s frame (or ``point`` [m] in it)."""
+
+    body: str
+    force: object = (0.0, 0.0, 0.0)
+    moment: object = (0.0, 0.0, 0.0)
+    frame: str = "thorax"
+    point: object = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _vec3(self.force, "Wrench.force")
+        _vec3(self.moment, "Wrench.moment")
+        _vec3(self.point, "Wrench.point")
+        if self.frame not in FRAMES:
+            raise UnknownNameError("frame", self.frame, FRAMES)
+
+
+Load = Union[HandLoad, PointForce, Wrench]
+
+
+def applied_forces(model: Model, data: pin.Data, loads: tuple[Load, ...] | list[Load]) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """Each load as ``(body index, point, force, couple)`` in the thorax frame (after kinematics)."""
+    out = []
+    for load in loads:
+        if isinstance(load, HandLoad):
+            b = BODIES.index("hand")
+            hand_com = data.oMf[model.frame_ids["hand"]].act(np.asarray(model.body_coms["hand"]))
+            out.append((b, hand_com, load.mass_kg * np.asarray(model.gravity), np.zeros(3)))
+        elif isinstance(load, PointForce):
+            if isinstance(load.where, str):
+                body, local = model.landmark_location(load.where)
+            else:
+                try:
+                    body, pt = load.where
+                except (TypeError, ValueError):
+                    raise LoadError(f"PointForce.where: a landmark name or (body, point), got {load.where!r}") from None
+                model.check_body(body)
+                local = _vec3(pt, "PointForce point")
+            M = data.oMf[model.frame_ids[body]]
+            f = _vec3(load.force, "PointForce.force")
+            out.append((BODIES.index(body), M.act(local), M.rotation @ f if load.frame == "local" else f, np.zeros(3)))
+        elif isinstance(load, Wrench):
+            model.check_body(load.body)
+            M = data.oMf[model.frame_ids[load.body]]
+            f, c = _vec3(load.force, "Wrench.force"), _vec3(load.moment, "Wrench.moment")
+            if load.frame == "local":
+                f, c = M.rotation @ f, M.rotation @ c
+            out.append((BODIES.index(load.body), M.act(_vec3(load.point, "Wrench.point")), f, c))
+        else:
+            raise LoadError(f"unknown load {load!r}; use HandLoad, PointForce or Wrench")
+    return out
+
+
+def generalized_force(model: Model, data: pin.Data, body: int, point: np.ndarray, force: np.ndarray,
+                      couple: np.ndarray) -> np.ndarray:
+    """Generalized force (11,) of a force at ``point`` plus a couple (thorax frame) on ``body``."""
+    tau = np.zeros(model.nv)
+    for J, child in enumerate(_CHILD_BODY):
+        if body < child:
+            continue
+        M = data.oMi[J + 1]
+        moment = M.rotation.T @ (np.cross(point - M.translation, force) + couple)
+        if J < 3:
+            tau[3 * J:3 * J + 3] = moment
+        else:
+            tau[9 + J - 3] = moment @ np.asarray(model.pin_spherical.joints[J + 1].extract().axis)
+    return tau

@@ -1,0 +1,103 @@
+"""Moment arms ``r = −∂L/∂v``: analytic, from the path points and the chain's joint frames.
+
+For a path ``P_0 … P_k`` (tangent points included, each moving with its body; an arc between two
+tangent points of one obstacle moves rigidly with it, so by the envelope property of shortest paths it
+contributes nothing), ``dL = Σ_j f_j · dP_j`` with ``f_j = e_{j−1} − e_j`` and ``e`` the unit vectors
+of the straight segments. A point on a body distal to joint J moves with ``dP = (R_J ω_J) × (P − c_J)``,
+where ``ω_J`` is the joint's generalized velocity in the spherical Pinocchio model (the child's
+angular velocity relative to the parent, child frame), ``R_J`` and ``c_J`` the joint frame's rotation
+and centre from ``data.oMi`` — the linear part of the point's Pinocchio frame Jacobian. Hence
+
+    ∂L/∂ω_J = R_Jᵀ Σ_{j distal to J} (P_j − c_J) × f_j.
+
+The latissimus dorsi's moving points add ``f_j · ∂P_j/∂q_elv · ∂q_elv/∂ω_GH`` (q_elv = the source's
+``shoulder_elv``). Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
+on request, elbow flexion and pronation–supination. Units: metres (N·m of moment per N of tension).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from shoulder_pin.model import Model
+from shoulder_pin.paths import MusclePaths, compute_paths
+from shoulder_pin.posture import Posture, forward_kinematics
+
+__all__ = ["JOINT_ROWS", "moment_arms", "moment_arms_from_paths", "moment_arms_joint_angles"]
+
+JOINT_ROWS = ("sc_x", "sc_y", "sc_z", "ac_x", "ac_y", "ac_z", "gh_x", "gh_y", "gh_z", "elbow_flexion", "pro_sup")
+#: body index (into BODIES) of the first body each joint moves: SC→clavicle … pro_sup→radius
+_CHILD_BODY = (1, 2, 3, 4, 5)
+
+
+def _point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Stacked points (K, 3), f (K, 3), body (K,), muscle id (K,), moving rates (K, 3)."""
+    pts, fs, bodies, owner, rates = [], [], [], [], []
+    for m, (P, body, is_arc, rate) in enumerate(zip(paths.points, paths.bodies, paths.is_arc, paths.moving_rate)):
+        d = np.diff(P, axis=0)
+        n = np.linalg.norm(d, axis=1)
+        e = np.where((~is_arc & (n > 1e-12))[:, None], d / np.where(n > 1e-12, n, 1.0)[:, None], 0.0)
+        f = np.zeros_like(P)
+        f[1:] += e
+        f[:-1] -= e
+        pts.append(P)
+        fs.append(f)
+        bodies.append(body)
+        owner.append(np.full(len(P), m))
+        rates.append(rate)
+    return np.vstack(pts), np.vstack(fs), np.concatenate(bodies), np.concatenate(owner), np.vstack(rates)
+
+
+def moment_arms_from_paths(model: Model, posture: Posture, paths: MusclePaths, *,
+                           include_forearm: bool = False) -> np.ndarray:
+    """Moment arms (9 or 11, m) [m] from already computed paths (see the module docstring)."""
+    P, f, body, owner, rate = _point_forces(paths)
+    data = forward_kinematics(model, posture)
+    n_mus = len(paths.points)
+    grad = np.zeros((11, n_mus))
+    for J, child in enumerate(_CHILD_BODY):
+        M = data.oMi[J + 1]
+        mask = body >= child
+        torque = np.cross(P[mask] - M.translation, f[mask])
+        per_muscle = np.zeros((n_mus, 3))
+        np.add.at(per_muscle, owner[mask], torque)
+        local = per_muscle @ M.rotation  # R_Jᵀ τ for every muscle
+        if J < 3:
+            grad[3 * J:3 * J + 3] = local.T
+        else:
+            axis = np.asarray(model.pin_spherical.joints[J + 1].extract().axis)  # revolute, joint frame
+            grad[9 + (J - 3)] = local @ axis
+    moving = np.zeros(n_mus)
+    np.add.at(moving, owner, np.sum(f * rate, axis=1))
+    grad[6:9] += np.outer(paths.dq_domega_gh[1], moving)
+    arms = -grad
+    return arms if include_forearm else arms[:9]
+
+
+def moment_arms(model: Model, posture: Posture, *, include_forearm: bool = False) -> np.ndarray:
+    """Moment arms ``−∂L/∂v`` (9, m) [m]: rows SC x,y,z, AC x,y,z, GH x,y,z in the child body frames.
+
+    With ``include_forearm=True`` two more rows: elbow flexion and pronation–supination (about the
+    source's joint axes).
+    """
+    return moment_arms_from_paths(model, posture, compute_paths(model, posture), include_forearm=include_forearm)
+
+
+def moment_arms_joint_angles(model: Model, posture: Posture) -> np.ndarray:
+    """Moment arms (9, m) [m] with respect to the URDF's joint angles (SC Y–X–Z, AC Y–X–Z, GH Y–X–Y).
+
+    ``r_θ = r_ω · ∂ω/∂θ̇`` per ball; undefined where the Y–X–Y angles are singular (GH elevation 0).
+    """
+    arms = moment_arms(model, posture)
+    q = posture.q_revolute
+    out = np.empty_like(arms)
+    seqs = ("yxz", "yxz", "yxy")
+    unit = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+    for b, seq in enumerate(seqs):
+        a = q[3 * b:3 * b + 3]
+        R2 = Rotation.from_rotvec(unit[seq[1]] * a[1]).as_matrix()
+        R3 = Rotation.from_rotvec(unit[seq[2]] * a[2]).as_matrix()
+        G = np.column_stack([R3.T @ R2.T @ unit[seq[0]], R3.T @ unit[seq[1]], unit[seq[2]]])
+        out[3 * b:3 * b + 3] = G.T @ arms[3 * b:3 * b + 3]
+    return out
