@@ -119,6 +119,149 @@ def cmd_posture(args: argparse.Namespace) -> int:
     return 0
 
 
+def _loads(args: argparse.Namespace) -> list:
+    from shoulder_pin.loads import HandLoad, PointForce
+
+    loads: list = []
+    if getattr(args, "hand_load", 0.0):
+        loads.append(HandLoad(args.hand_load))
+    if getattr(args, "elbow_force", None) is not None:
+        loads.append(PointForce("centelbow", args.elbow_force))
+    return loads
+
+
+def _statics_options(args: argparse.Namespace) -> dict[str, Any]:
+    return {"criterion": args.criterion, "gh_stability": "none" if args.no_gh_stability else args.cone,
+            "passive": args.passive, "sc_axial": args.sc_axial}
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from shoulder_pin.statics import solve
+
+    model = _load(args)
+    posture = model.rhythm_posture(args.elevation, args.plane, args.axial, elbow_flexion=args.elbow_flexion)
+    sol = solve(model, posture, _loads(args), **_statics_options(args))
+    out = sol.as_dict()
+    out["posture"] = {"elevation_deg": args.elevation, "plane_deg": args.plane, "axial_deg": args.axial,
+                      "elbow_flexion_deg": args.elbow_flexion, "isb_deg": model.isb_angles(posture), "q": posture.q}
+    out["reactions_N"] = {j: {"thorax": r["thorax"], "bone": r["bone"]} for j, r in sol.reactions.items()}
+    code = 0 if sol.ok else 2
+    if sol.status not in ("optimal", "infeasible"):
+        code = 1
+    if args.json:
+        _print_json(out)
+    else:
+        print(f"elevation {args.elevation}°, plane {args.plane}°, axial {args.axial}°; loads: "
+              f"{', '.join(repr(x) for x in _loads(args)) or 'none'}; criterion {args.criterion}")
+        print(f"status {sol.status}  residual {sol.residual:.2e} N·m  objective {sol.objective:.4g}  "
+              f"solve {1e3 * sol.solve_time_s:.2f} ms")
+        if sol.message:
+            print(sol.message)
+        F = sol.reactions["gh"]["thorax"]
+        print(f"GH force {np.linalg.norm(F):.1f} N = {sol.gh_force_bw:.3f} BW, {sol.gh_angle_deg:.1f}° from the "
+              f"glenoid axis; thorax frame [N]: {F[0]:.1f} {F[1]:.1f} {F[2]:.1f}")
+        print(f"scapulothoracic contact TS {sol.contact_forces[0]:.1f} N, AI {sol.contact_forces[1]:.1f} N; "
+              f"SC axial moment carried by the joint {sol.sc_axial_moment:+.3f} N·m")
+        print("\nmuscle                       activation   force [N]")
+        for i in np.argsort(-sol.activations):
+            print(f"  {model.muscle_names[i]:<27}{sol.activations[i]:10.3f}{sol.forces[i]:12.1f}")
+    if code:
+        print(f"shoulder-pin solve: {sol.status}: {sol.message}", file=sys.stderr)
+    return code
+
+
+def _angles(start: float, stop: float, step: float) -> np.ndarray:
+    from shoulder_pin.errors import PostureError
+
+    if not (np.isfinite(start) and np.isfinite(stop) and np.isfinite(step)) or step <= 0:
+        raise PostureError(f"--from/--to/--step must be finite with step > 0, got {start}, {stop}, {step}")
+    return np.arange(start, stop + 0.5 * step, step)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from shoulder_pin.trajectory import solve_trajectory
+
+    model = _load(args)
+    els = _angles(args.from_, args.to, args.step)
+    postures = [model.rhythm_posture(e, args.plane, args.axial) for e in els]
+    with tqdm(total=len(els), desc="sweep", unit="pose", disable=args.quiet, file=sys.stderr) as bar:
+        result = solve_trajectory(model, postures, _loads(args), labels=[{"elevation_deg": float(e)} for e in els],
+                                  progress=lambda k: bar.update(k - bar.n), **_statics_options(args))
+    result.to_csv(args.out)
+    table = result.table()
+    ok = sum(s == "optimal" for s in table["status"])
+    print(f"wrote {args.out}: {len(els)} poses, plane {args.plane}°, {args.from_}°→{args.to}°, {ok} optimal")
+    print("elevation  status      GH [BW]  angle [deg]  residual [N·m]  top muscle")
+    for i, s in enumerate(result.solutions):
+        top = model.muscle_names[int(np.argmax(s.activations))]
+        print(f"{els[i]:9.1f}  {s.status:<10}{s.gh_force_bw:8.3f}{s.gh_angle_deg:12.1f}{s.residual:16.1e}  {top}")
+    return 0 if ok == len(els) else 2
+
+
+def cmd_paths(args: argparse.Namespace) -> int:
+    from shoulder_pin.hill import muscle_capacity
+    from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths
+    from shoulder_pin.paths import compute_paths
+
+    model = _load(args)
+    posture = model.rhythm_posture(args.elevation, args.plane, args.axial)
+    paths = compute_paths(model, posture)
+    arms = moment_arms_from_paths(model, posture, paths)
+    f_act, f_pas = muscle_capacity(model, paths.lengths, args.passive)
+    out = {name: {"length_m": paths.lengths[i], "moment_arms_m": dict(zip(JOINT_ROWS[:9], arms[:, i])),
+                  "wraps_touched": list(paths.wrapped[i]), "f_act_N": f_act[i], "f_pas_N": f_pas[i]}
+           for i, name in enumerate(model.muscle_names)}
+    jumps = None
+    if args.sweep:
+        jumps = _path_jumps(model, args)
+    if args.json:
+        _print_json({"posture": {"elevation_deg": args.elevation, "plane_deg": args.plane, "axial_deg": args.axial},
+                     "muscles": out, "jumps": jumps})
+        return 0
+    print(f"elevation {args.elevation}°, plane {args.plane}°, axial {args.axial}°  (moment arms [mm], child frames)")
+    print(f"{'muscle':<27}{'L [mm]':>8}" + "".join(f"{r:>8}" for r in JOINT_ROWS[:9]) + "  touches")
+    for i, name in enumerate(model.muscle_names):
+        print(f"{name:<27}{1000 * paths.lengths[i]:8.1f}" + "".join(f"{1000 * v:8.1f}" for v in arms[:, i])
+              + "  " + (",".join(paths.wrapped[i]) or "-"))
+    if jumps is not None:
+        print(f"\nsweep {args.sweep}: " + ("no jumps" if not jumps else ""))
+        for j in jumps:
+            print(f"  {j['muscle']}: {j['what']} jumps {j['size']:.3g} between {j['from_deg']}° and {j['to_deg']}°")
+    return 0
+
+
+def _path_jumps(model: Any, args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Muscles whose length or moment arm jumps between neighbouring postures of the sweep."""
+    from shoulder_pin.moment_arms import moment_arms_from_paths
+    from shoulder_pin.paths import compute_paths
+
+    start, stop, step = (float(v) for v in args.sweep.split(":"))
+    els = _angles(start, stop, step)
+    L, A = [], []
+    for e in els:
+        p = model.rhythm_posture(e, args.plane, args.axial)
+        paths = compute_paths(model, p)
+        L.append(paths.lengths)
+        A.append(moment_arms_from_paths(model, p, paths))
+    L, A = np.array(L), np.array(A)
+    jumps = []
+    d2 = np.abs(np.diff(L, 2, axis=0))  # a kink or step shows in the second difference
+    arm_step = np.abs(np.diff(A, axis=0)).max(axis=1)
+    for i, name in enumerate(model.muscle_names):
+        k = int(np.argmax(d2[:, i]))
+        if d2[k, i] > 5e-5:
+            jumps.append({"muscle": name, "what": "length [m]", "size": float(d2[k, i]),
+                          "from_deg": float(els[k]), "to_deg": float(els[k + 2])})
+        k = int(np.argmax(arm_step[:, i]))
+        typical = np.median(arm_step[:, i]) + 1e-6
+        if arm_step[k, i] > max(2e-3, 20 * typical):
+            jumps.append({"muscle": name, "what": "moment arm [m]", "size": float(arm_step[k, i]),
+                          "from_deg": float(els[k]), "to_deg": float(els[k + 1])})
+    return jumps
+
+
 def cmd_import_osim(args: argparse.Namespace) -> int:
     from shoulder_pin.io.opensim import import_osim
 
@@ -151,6 +294,44 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--plane", type=float, default=0.0, help="plane of elevation [deg] (0 coronal, 90 sagittal)")
     p.add_argument("--axial", type=float, default=0.0, help="humerus axial rotation [deg]")
     p.add_argument("--elbow-flexion", type=float, default=0.0, help="elbow flexion [deg]")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+    def statics_args(p: argparse.ArgumentParser) -> None:
+        from shoulder_pin.glenoid import GH_CONES
+        from shoulder_pin.statics import CRITERIA, SC_AXIAL_MODES
+
+        p.add_argument("--plane", type=float, default=0.0, help="plane of elevation [deg] (0 coronal, 90 sagittal)")
+        p.add_argument("--axial", type=float, default=0.0, help="humerus axial rotation [deg]")
+        p.add_argument("--hand-load", type=float, default=0.0, help="mass held in the hand [kg]")
+        p.add_argument("--elbow-force", type=float, nargs=3, metavar=("FX", "FY", "FZ"),
+                       help="force at the elbow centre, thorax frame [N]")
+        p.add_argument("--criterion", default="stress2", choices=CRITERIA)
+        p.add_argument("--no-gh-stability", action="store_true", help="drop the glenoid cone constraint")
+        p.add_argument("--cone", default="kian2019", choices=[c for c in GH_CONES if c != "none"])
+        p.add_argument("--passive", default="off", choices=["off", "equilibrium", "rigid"],
+                       help="passive muscle force (default off, see README)")
+        p.add_argument("--sc-axial", default="free", choices=SC_AXIAL_MODES)
+
+    p = add("solve", cmd_solve, "muscle forces, contact and joint reactions at one pose (one QP)")
+    p.add_argument("--elevation", type=float, required=True, help="humerothoracic elevation [deg]")
+    p.add_argument("--elbow-flexion", type=float, default=0.0, help="elbow flexion [deg]")
+    statics_args(p)
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+    p = add("sweep", cmd_sweep, "static optimization along an elevation sweep, written as CSV")
+    p.add_argument("--from", dest="from_", type=float, required=True, help="first elevation [deg]")
+    p.add_argument("--to", type=float, required=True, help="last elevation [deg]")
+    p.add_argument("--step", type=float, default=5.0, help="elevation step [deg]")
+    p.add_argument("--out", required=True, help="CSV file to write")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    statics_args(p)
+
+    p = add("paths", cmd_paths, "muscle lengths, moment arms and touched obstacles at a rhythm posture")
+    p.add_argument("--elevation", type=float, required=True, help="humerothoracic elevation [deg]")
+    p.add_argument("--plane", type=float, default=0.0, help="plane of elevation [deg]")
+    p.add_argument("--axial", type=float, default=0.0, help="humerus axial rotation [deg]")
+    p.add_argument("--passive", default="off", choices=["off", "equilibrium", "rigid"])
+    p.add_argument("--sweep", metavar="FROM:TO:STEP", help="also report jumps of length or moment arm along a sweep")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
     p = add("import-osim", cmd_import_osim, "convert an OpenSim thoracoscapular model to URDF + YAML", model=False)

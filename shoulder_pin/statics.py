@@ -116,6 +116,8 @@ class StaticProblem:
     body_weight: float  # [N]
     lp_cost: np.ndarray | None = None  # for the LP criteria
     lp_ub: tuple[np.ndarray, np.ndarray] | None = None
+    b_load: np.ndarray | None = None  # part of qp.b due to the external loads (scale s: b = b0 + s b_load)
+    u_load: np.ndarray | None = None  # part of qp.u due to the external loads
     paths: MusclePaths | None = field(default=None, repr=False)
 
 
@@ -258,6 +260,7 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
         names.append("elbow_flexion")
     S = np.vstack(sel)
     A_eq, b_eq = S @ A_full, S @ b_full
+    b_load = -S @ tau_ext
 
     # reactions: force of the distal subtree on the proximal bone = Σ external forces on the subtree
     owner_forces = _muscle_subtree_forces(paths, m)
@@ -287,12 +290,14 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
 
     # cone
     cone = glenoid_cone(o.gh_stability, rot["scapula"], o.cone_facets)
+    load_force_gh = sum((f for body, _p, f, _c in forces if body >= _REACTIONS["gh"][0]), np.zeros(3))
     if cone is not None:
         F0, G = reactions["gh"]
         C, u = cone.rows @ G, -cone.rows @ F0
         lo = np.full(len(u), -np.inf)
+        u_load = -cone.rows @ load_force_gh
     else:
-        C, u, lo = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        C, u, lo, u_load = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0)
 
     # objective
     p = hill_parameters(model)
@@ -328,7 +333,7 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
             lp_cost[slices["r"]] = 0.0  # reserves would need |r|: not offered with LPs
     qp = QPProblem.build(H, gvec, A=A_eq, b=b_eq, C=C, l=lo, u=u, lb=lb, ub=ub)
     return StaticProblem(o, qp, tuple(names), m, slices, f_act, f_pas, A_full, b_full, sc_axis, reactions, rot,
-                         glen_axis, float(model.body_mass * np.linalg.norm(g)), lp_cost, lp_ub, paths)
+                         glen_axis, float(model.body_mass * np.linalg.norm(g)), lp_cost, lp_ub, b_load, u_load, paths)
 
 
 def _muscle_subtree_forces(paths: MusclePaths, m: int) -> dict[str, np.ndarray]:
@@ -439,9 +444,32 @@ def _diagnose(model: Model, problem: StaticProblem) -> tuple[tuple[str, ...], fl
     if res.status == "optimal":
         need = res.x[n:n + k] + res.x[n + k:]
         axes = tuple(name for name, v in zip(problem.row_names, need) if v > 1e-6)
-    # largest scale s of the non-gravity part of the right-hand side: A x = b0 + s (b − b0)
+    scale = _largest_load_scale(problem)
     msg = f"cannot balance {', '.join(axes)}" if axes else ""
-    return axes, None, msg
+    if scale is not None and axes:
+        msg += f"; the largest feasible scale of the given loads is {scale:.3g}" if scale > 0 else \
+            "; the pose cannot be held even without the external loads"
+    return axes, scale, msg
+
+
+def _largest_load_scale(problem: StaticProblem) -> float | None:
+    """Largest s ≥ 0 such that the loads scaled by s can be balanced (an LP in (x, s)); None if no loads."""
+    qp = problem.qp
+    if problem.b_load is None or not np.any(problem.b_load) and not np.any(problem.u_load):
+        return None
+    b0 = qp.b - problem.b_load
+    A_eq = np.hstack([qp.A, -problem.b_load[:, None]])
+    A_ub = b_ub = None
+    if qp.n_in:
+        u0 = qp.u - problem.u_load
+        A_ub, b_ub = np.hstack([qp.C, -problem.u_load[:, None]]), u0
+    c = np.zeros(qp.n + 1)
+    c[-1] = -1.0
+    bounds = (np.append(qp.lb, 0.0), np.append(qp.ub, 1e6))
+    res = solve_lp(c, A_eq, b0, A_ub, b_ub, bounds)
+    if res.status != "optimal":
+        return 0.0
+    return float(res.x[-1])
 
 
 def solve(model: Model, posture: Posture, loads: Sequence[Load] = (), *, criterion: str = "stress2",

@@ -32,3 +32,39 @@ def test_bad_input_exit_1(capsys):
     assert main(["posture", "--elevation", "nan"]) == 1
     assert "finite" in capsys.readouterr().err
     assert main(["info", "--model", "/nonexistent"]) == 1
+
+
+def test_solve_json_contract(capsys):
+    assert main(["solve", "--elevation", "90", "--plane", "30", "--hand-load", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("status", "activations", "forces", "contact_forces", "gh_force_N", "gh_force_bw", "gh_angle_deg",
+                "residual_Nm", "objective", "solve_time_s", "posture"):
+        assert key in out, key
+    assert out["status"] == "optimal" and out["residual_Nm"] < 1e-6 and len(out["activations"]) == 33
+    assert 0.4 < out["gh_force_bw"] < 1.5
+
+
+def test_solve_infeasible_exit_2(capsys):
+    assert main(["solve", "--elevation", "90", "--hand-load", "80"]) == 2
+    assert "largest feasible scale" in capsys.readouterr().err
+
+
+def test_solve_bad_input_exit_1(capsys):
+    assert main(["solve", "--elevation", "inf"]) == 1
+    assert "finite" in capsys.readouterr().err
+
+
+def test_sweep_writes_csv(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    assert main(["sweep", "--plane", "30", "--from", "30", "--to", "90", "--step", "30", "--out", str(out), "--quiet"]) == 0
+    lines = out.read_text().splitlines()
+    assert len(lines) == 4 and lines[0].startswith("elevation_deg,status,")
+    assert "3 poses" in capsys.readouterr().out
+
+
+def test_paths_json(capsys):
+    assert main(["paths", "--elevation", "60", "--plane", "30", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["muscles"]) == 33
+    dm = out["muscles"]["DeltoideusScapula_M"]
+    assert 0.1 < dm["length_m"] < 0.25 and set(dm["moment_arms_m"]) >= {"gh_x", "gh_y", "gh_z"}

@@ -1,0 +1,129 @@
+"""Trajectories: the static optimization pose after pose, warm-started, as a table and CSV.
+
+One ProxSuite problem is reused along the trajectory; each pose's matrices are new, and the solver
+starts from the previous pose's primal and dual solution (neighbouring poses have nearly the same
+active set). Other solvers are called cold.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from shoulder_pin.loads import Load
+from shoulder_pin.model import Model
+from shoulder_pin.posture import Posture
+from shoulder_pin.solvers import ProxQPSolver, QPResult
+from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, StaticSolution, _solution, build_problem, solve_problem
+
+__all__ = ["TrajectoryResult", "solve_trajectory", "write_text_atomic"]
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file and ``os.replace`` (never a half file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+@dataclass(frozen=True)
+class TrajectoryResult:
+    """Solutions along a trajectory, with per-pose labels (e.g. ``{"elevation_deg": 30.0}``)."""
+
+    solutions: tuple[StaticSolution, ...]
+    labels: tuple[dict[str, float], ...]
+    muscle_names: tuple[str, ...]
+
+    def table(self) -> dict[str, list[Any]]:
+        """Columns: the labels, status, gh_force_N/BW, gh_angle_deg, residual_Nm, contacts, a_<muscle>, F_<muscle>."""
+        cols: dict[str, list[Any]] = {}
+        for lab, s in zip(self.labels, self.solutions):
+            row: dict[str, Any] = dict(lab)
+            F = s.reactions["gh"]["thorax"]
+            row.update({"status": s.status, "gh_force_N": float(np.linalg.norm(F)), "gh_force_bw": s.gh_force_bw,
+                        "gh_angle_deg": s.gh_angle_deg, "gh_x_N": F[0], "gh_y_N": F[1], "gh_z_N": F[2],
+                        "residual_Nm": s.residual, "sc_axial_moment_Nm": s.sc_axial_moment,
+                        "contact_ts_N": s.contact_forces[0], "contact_ai_N": s.contact_forces[1],
+                        "objective": s.objective, "solve_time_s": s.solve_time_s})
+            row.update({f"a_{n}": float(a) for n, a in zip(self.muscle_names, s.activations)})
+            row.update({f"F_{n}": float(f) for n, f in zip(self.muscle_names, s.forces)})
+            for k, v in row.items():
+                cols.setdefault(k, []).append(v)
+        return cols
+
+    def to_csv(self, path: str | Path | None = None) -> str:
+        """The table as CSV text; written atomically to ``path`` when given."""
+        cols = self.table()
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(list(cols))
+        for i in range(len(self.solutions)):
+            writer.writerow([_fmt(cols[k][i]) for k in cols])
+        text = buf.getvalue()
+        if path is not None:
+            write_text_atomic(path, text)
+        return text
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return str(v)
+
+
+def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[Load] | Sequence[Sequence[Load]] = (),
+                     *, labels: Sequence[dict[str, float]] | None = None, solver: str = "proxqp",
+                     progress: Callable[[int], None] | None = None, **options: Any) -> TrajectoryResult:
+    """Solve every posture of a trajectory, warm-starting each from the previous one.
+
+    Args:
+        postures: the poses in order.
+        loads: loads applied at every pose, or one sequence of loads per pose.
+        labels: one dict of numbers per pose for the table (default: ``{"index": i}``).
+        solver: "proxqp" (warm-started) or any qpsolvers name.
+        progress: called with the number of finished poses (e.g. a tqdm ``update``).
+        **options: :class:`~shoulder_pin.statics.StaticsOptions` fields and ``gh_stability``.
+    """
+    per_pose = len(loads) == len(postures) and len(loads) > 0 and all(isinstance(x, (list, tuple)) for x in loads)
+    if "gh_stability" in options and isinstance(options["gh_stability"], bool):
+        options["gh_stability"] = "kian2019" if options["gh_stability"] else "none"
+    opts = StaticsOptions(**options)
+    labels = tuple(labels) if labels is not None else tuple({"index": float(i)} for i in range(len(postures)))
+    sols: list[StaticSolution] = []
+    fast: ProxQPSolver | None = None
+    previous: QPResult | None = None
+    for i, posture in enumerate(postures):
+        pose_loads = loads[i] if per_pose else loads
+        problem = build_problem(model, posture, pose_loads, opts)  # type: ignore[arg-type]
+        if solver == "proxqp" and opts.criterion not in ("stress1", "minmax"):
+            qp = problem.qp
+            if fast is None or (fast.n, fast.n_eq, fast.n_in) != (qp.n, qp.n_eq, qp.n_in):
+                fast, previous = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS), None
+            t0 = time.perf_counter()
+            fast.setup(qp)
+            res = fast.solve(warm_start=previous if previous is not None else False)
+            elapsed = time.perf_counter() - t0
+            sol = _solution(model, problem, res, res.x, elapsed, diagnose=True)
+            previous = res if res.status == "optimal" else None
+        else:
+            sol = solve_problem(model, problem, solver=solver)
+        sols.append(sol)
+        if progress is not None:
+            progress(i + 1)
+    return TrajectoryResult(tuple(sols), labels, model.muscle_names)
