@@ -262,6 +262,75 @@ def _path_jumps(model: Any, args: argparse.Namespace) -> list[dict[str, Any]]:
     return jumps
 
 
+def _range(text: str, what: str) -> np.ndarray:
+    from shoulder_pin.errors import PostureError
+
+    try:
+        start, stop, step = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise PostureError(f"{what}: expected START:STOP:STEP, got {text!r}") from None
+    return np.round(_angles(start, stop, step), 10)
+
+
+def _trajectory(model: Any, args: argparse.Namespace) -> tuple[np.ndarray, list]:
+    els = _angles(args.from_, args.to, args.step)
+    return els, [model.rhythm_posture(e, args.plane, args.axial) for e in els]
+
+
+def cmd_olo(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from shoulder_pin.olo_report import olo_report
+
+    model = _load(args)
+    if args.all_muscles:
+        muscles = list(model.muscle_names)
+    else:
+        muscles = list(args.muscle)
+        for name in muscles:
+            model.muscle_group(name)
+    els, postures = _trajectory(model, args)
+    masses = _range(args.masses, "--masses")
+    with tqdm(total=len(postures), desc="olo study", unit="posture", disable=args.quiet, file=sys.stderr) as bar:
+        report = olo_report(model, postures, els, muscles, masses, args.out, step_deg=args.phi_step,
+                            resume=args.resume, plane=args.plane, plots=not args.no_plots,
+                            progress=lambda k: bar.update(k - bar.n), gh_stability="none" if args.no_gh_stability else "kian2019")
+    print(f"wrote {args.out}/olo.json, olo_table.csv and plots: {len(muscles)} muscles × {len(postures)} postures × "
+          f"{len(masses)} loads × {int(round(360 / args.phi_step))} orientations (resumed {report['resumed_postures']})")
+    print("muscle                       " + "".join(f"{e:7.0f}°" for e in els[:: max(1, len(els) // 6)]))
+    for name in muscles:
+        posts = report["muscles"][name]["postures"][:: max(1, len(els) // 6)]
+        print(f"  {name:<27}" + "".join("      - " if p["olo_deg"] is None else f"{p['olo_deg']:7.1f} " for p in posts))
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from shoulder_pin.olo_report import training_report
+
+    model = _load(args)
+    els, postures = _trajectory(model, args)
+    masses = list(_range(args.masses, "--masses")) if args.masses else None
+    with tqdm(total=len(postures), desc="training", unit="posture", disable=args.quiet or args.json,
+              file=sys.stderr) as bar:
+        report = training_report(model, postures, els, args.mass, args.out, plane=args.plane, step_deg=args.phi_step,
+                                 masses=masses, plots=not args.no_plots, progress=lambda k: bar.update(k - bar.n),
+                                 gh_stability="none" if args.no_gh_stability else "kian2019")
+    if args.json:
+        print(json.dumps({k: report[k] for k in ("mass_kg", "trajectory", "muscles", "mean_increase_pct")}, indent=1))
+        return 0
+    print(f"{args.mass:g} kg at the elbow, plane {args.plane:g}°, {els[0]:g}°→{els[-1]:g}° ({len(els)} postures)")
+    print("muscle                       weight lifting   OLO loading   increase   valid OLO")
+    for name, r in report["muscles"].items():
+        inc = "-" if r["increase_pct"] is None else f"{r['increase_pct']:+.0f} %"
+        print(f"  {name:<27}{r['weight_lifting']:12.3f}{r['olo']:14.3f}{inc:>11}   {r['valid']}")
+    mean = report["mean_increase_pct"]
+    print(f"mean increase over muscles with a valid OLO: {'-' if mean is None else f'{mean:+.0f} %'}")
+    print(f"wrote {args.out}/training.json, training.csv, training.png")
+    return 0
+
+
 def cmd_import_osim(args: argparse.Namespace) -> int:
     from shoulder_pin.io.opensim import import_osim
 
@@ -333,6 +402,32 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--passive", default="off", choices=["off", "equilibrium", "rigid"])
     p.add_argument("--sweep", metavar="FROM:TO:STEP", help="also report jumps of length or moment arm along a sweep")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+    def study_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--plane", type=float, default=0.0, help="plane of elevation [deg] (0 coronal)")
+        p.add_argument("--axial", type=float, default=0.0, help="humerus axial rotation [deg]")
+        p.add_argument("--from", dest="from_", type=float, required=True, help="first elevation [deg]")
+        p.add_argument("--to", type=float, required=True, help="last elevation [deg]")
+        p.add_argument("--step", type=float, default=1.0, help="elevation step [deg] (default 1)")
+        p.add_argument("--phi-step", type=float, default=1.0, help="orientation step [deg] (default 1)")
+        p.add_argument("--out", required=True, help="output folder")
+        p.add_argument("--no-gh-stability", action="store_true", help="drop the glenoid cone constraint")
+        p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = add("olo", cmd_olo, "optimal load orientation of muscles along a trajectory over load magnitudes")
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--muscle", action="append", help="source name or Garner & Pandy alias (repeatable)")
+    who.add_argument("--all-muscles", action="store_true")
+    p.add_argument("--masses", default="0.5:6.0:0.5", help="load magnitudes START:STOP:STEP [kg]")
+    p.add_argument("--resume", action="store_true", help="reuse the finished postures in --out/checkpoints")
+    study_args(p)
+
+    p = add("train", cmd_train, "mean activation per muscle: weight lifting against OLO loading")
+    p.add_argument("--mass", type=float, required=True, help="load [kg]")
+    p.add_argument("--masses", default=None, help="also the mean activation against load START:STOP:STEP [kg]")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    study_args(p)
 
     p = add("import-osim", cmd_import_osim, "convert an OpenSim thoracoscapular model to URDF + YAML", model=False)
     p.add_argument("file", help="the .osim file")

@@ -47,6 +47,7 @@ from shoulder_pin.solvers import ProxQPSolver, QPProblem, QPResult, solve_lp, so
 
 __all__ = [
     "CRITERIA",
+    "PROXQP_DEFAULTS",
     "SC_AXIAL_MODES",
     "StaticProblem",
     "StaticSolution",
@@ -118,6 +119,8 @@ class StaticProblem:
     lp_ub: tuple[np.ndarray, np.ndarray] | None = None
     b_load: np.ndarray | None = None  # part of qp.b due to the external loads (scale s: b = b0 + s b_load)
     u_load: np.ndarray | None = None  # part of qp.u due to the external loads
+    row_selection: np.ndarray | None = None  # S: kept rows = S @ (11 generalized-force rows)
+    cone_rows: np.ndarray | None = None  # K (N, 3): K @ F_GH ≤ 0 [thorax frame], None without a cone
     paths: MusclePaths | None = field(default=None, repr=False)
 
 
@@ -333,7 +336,8 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
             lp_cost[slices["r"]] = 0.0  # reserves would need |r|: not offered with LPs
     qp = QPProblem.build(H, gvec, A=A_eq, b=b_eq, C=C, l=lo, u=u, lb=lb, ub=ub)
     return StaticProblem(o, qp, tuple(names), m, slices, f_act, f_pas, A_full, b_full, sc_axis, reactions, rot,
-                         glen_axis, float(model.body_mass * np.linalg.norm(g)), lp_cost, lp_ub, b_load, u_load, paths)
+                         glen_axis, float(model.body_mass * np.linalg.norm(g)), lp_cost, lp_ub, b_load, u_load, S,
+                         None if cone is None else cone.rows, paths)
 
 
 def _muscle_subtree_forces(paths: MusclePaths, m: int) -> dict[str, np.ndarray]:

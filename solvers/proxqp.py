@@ -202,6 +202,7 @@ class ProxQPSolver:
         s.verbose = bool(o.verbose)
         s.initial_guess = _WARM  # must precede init (see the module docstring)
         self._data: dict[str, FloatArray] | None = None
+        self._solved_since_init = False
 
     @property
     def dense_backend(self) -> str:
@@ -238,6 +239,7 @@ class ProxQPSolver:
         # fixed), so the views and the info struct are fetched once; solve() copies out of them.
         results = qp.results
         self._x, self._y, self._z, self._info = results.x, results.y, results.z, results.info
+        self._solved_since_init = False
 
     def update(
         self,
@@ -264,7 +266,8 @@ class ProxQPSolver:
                 ``H`` or an empty interval; the loaded problem is then left unchanged.
         """
         d = self._require_data()
-        if b is not None and H is g is A is C is l is u is lb is ub is None:  # the load-sweep path
+        if self._solved_since_init and b is not None and H is g is A is C is l is u is lb is ub is None:
+            # the load-sweep path
             v = np.asarray(b, dtype=np.float64)
             if v.shape != d["b"].shape or not np.isfinite(v).all():
                 _checked("b", v, d["b"])  # raises with the reason
@@ -287,8 +290,18 @@ class ProxQPSolver:
                     raise SolverError(f"update leaves an empty interval {lo} <= {hi}")
         for k, v in checked.items():
             np.copyto(d[k], v)
+        if not self._solved_since_init:
+            # ProxSuite 0.8 segfaults on solve() after an update() that precedes the first solve of an
+            # init: re-init with the changed data instead
+            self._qp.init(d["H"], d["g"], d["A"], d["b"], d["C"], d["l"], d["u"], d["lb"], d["ub"])
+            return
         names = {"lb": "l_box", "ub": "u_box"}
-        self._qp.update(**{names.get(k, k): d[k] for k in checked}, update_preconditioner=update_preconditioner)
+        arrays = {names.get(k, k): d[k] for k in checked}
+        # ProxSuite 0.8 with box constraints: an update that passes l/u but not the box bounds leaves the
+        # box workspace inconsistent and the next solve segfaults; always pass the box bounds along
+        arrays.setdefault("l_box", d["lb"])
+        arrays.setdefault("u_box", d["ub"])
+        self._qp.update(**arrays, update_preconditioner=update_preconditioner)
 
     def solve(self, warm_start: bool | QPResult = True) -> QPResult:
         """Solve the loaded problem.
@@ -315,6 +328,7 @@ class ProxQPSolver:
         t0 = time.perf_counter()
         qp.solve()
         elapsed = time.perf_counter() - t0
+        self._solved_since_init = True
         if warm_start is not True:
             qp.settings.initial_guess = _WARM  # safe now: the workspace holds a factorization
         info = self._info

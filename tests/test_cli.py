@@ -68,3 +68,31 @@ def test_paths_json(capsys):
     assert len(out["muscles"]) == 33
     dm = out["muscles"]["DeltoideusScapula_M"]
     assert 0.1 < dm["length_m"] < 0.25 and set(dm["moment_arms_m"]) >= {"gh_x", "gh_y", "gh_z"}
+
+
+def test_train_json_contract(tmp_path, capsys):
+    args = ["train", "--mass", "3", "--plane", "0", "--from", "20", "--to", "80", "--step", "30", "--phi-step", "10",
+            "--out", str(tmp_path), "--json", "--no-plots"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"mass_kg", "trajectory", "muscles", "mean_increase_pct"}
+    assert out["mass_kg"] == 3 and len(out["muscles"]) == 33
+    r = out["muscles"]["DeltoideusClavicle_A"]
+    assert set(r) == {"weight_lifting", "olo", "increase_pct", "valid"}
+    assert (tmp_path / "training.json").exists() and (tmp_path / "training.csv").exists()
+
+
+def test_olo_writes_json_with_contract_keys(tmp_path, capsys):
+    args = ["olo", "--muscle", "DLTa", "--plane", "0", "--from", "20", "--to", "60", "--step", "20", "--phi-step", "10",
+            "--masses", "1:2:1", "--out", str(tmp_path), "--quiet"]
+    assert main(args) == 0
+    data = json.loads((tmp_path / "olo.json").read_text())
+    posts = data["muscles"]["DLTa"]["postures"]
+    assert [p["elevation_deg"] for p in posts] == [20.0, 40.0, 60.0]
+    for p in posts:
+        assert {"elevation_deg", "olo_deg", "regions", "max_activation", "valid"} <= set(p)
+    assert "cluster_fit" in data["muscles"]["DLTa"]
+    for name in ("olo_table.csv", "olo_DLTa.png", "polar_DLTa.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert main(["olo", "--muscle", "Deltoid", "--from", "20", "--to", "40", "--out", str(tmp_path)]) == 1
+    assert "valid muscle names" in capsys.readouterr().err

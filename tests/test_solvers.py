@@ -519,3 +519,21 @@ def test_infeasibility_proxsuite_misses_is_classified_by_the_lp_check():
     assert solve_qp(bad, "proxqp", max_iter=20, feasibility_check_on_max_iter=False).status == "max_iter"
     assert solve_qp(bad, "proxqp", max_iter=20).status == "infeasible"
     assert solve_qp(bad, "quadprog").status == "infeasible"
+
+
+def test_update_before_first_solve_does_not_crash_and_is_applied():
+    """ProxSuite 0.8 segfaults on solve() after update() before the first solve; the wrapper re-inits."""
+    import numpy as np
+
+    from shoulder_pin.solvers import ProxQPSolver, QPProblem, solve_qp
+
+    H = np.diag([2.0, 4.0, 6.0])
+    problem = QPProblem.build(H, np.zeros(3), A=np.ones((1, 3)), b=[1.0], C=np.array([[1.0, -1.0, 0.0]]),
+                              l=[-np.inf], u=[0.5], lb=0.0, ub=1.0)
+    fast = ProxQPSolver(3, 1, 1)
+    fast.setup(problem)
+    fast.update(b=[2.0], u=[0.25])
+    warm = fast.solve()
+    cold = solve_qp(problem.replace(b=[2.0], u=[0.25]), "quadprog")
+    assert warm.status == "optimal"
+    np.testing.assert_allclose(warm.x, cold.x, atol=1e-7)

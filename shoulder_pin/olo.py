@@ -1,0 +1,281 @@
+"""Optimal load orientation (paper 000, section 2.3): sweeps, OLO per muscle, clusters, training.
+
+The load is a pure force of magnitude m·g at the elbow centre (landmark ``centelbow``, the midpoint of
+the epicondyles) in the plane normal to the humerus long axis. Orientation φ [deg] is measured in the
+humerus frame from the reference direction ``e_ref`` — the humerus body X axis (anterior when the arm
+hangs) projected on that plane — right-handed about the long axis ``u`` (GH centre → elbow centre):
+``d(φ) = cos φ · e_ref + sin φ · (u × e_ref)``. So φ = 0 pushes the elbow forward, φ = 90° (for this
+right arm) medially when the arm hangs.
+
+At one posture only the right-hand sides change with φ and m (``b`` of the moment balance, ``u`` of the
+glenoid cone): one ProxSuite problem is set up per posture and warm-started along φ, and every muscle's
+activation comes out of the same solves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.hill import hill_parameters
+from shoulder_pin.loads import PointForce, generalized_force
+from shoulder_pin.model import BODIES, Model
+from shoulder_pin.olo_curves import OLOResult, circular_mean_deg, circular_regression, circular_spread_deg, \
+    optimal_load_orientation_curve
+from shoulder_pin.posture import Posture, forward_kinematics
+from shoulder_pin.solvers import ProxQPSolver
+from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
+
+__all__ = [
+    "DEFAULT_MASSES",
+    "OLOCluster",
+    "OrientationSweep",
+    "TrainingComparison",
+    "curve_olo",
+    "group_activation",
+    "load_directions",
+    "load_frame",
+    "olo_cluster",
+    "optimal_load_orientation",
+    "orientation_sweep",
+    "sweep_many",
+    "training_comparison",
+]
+
+#: paper 000: load magnitudes 0.5, 1.0, …, 6.0 kg
+DEFAULT_MASSES = tuple(np.round(np.arange(0.5, 6.01, 0.5), 2))
+
+
+@dataclass(frozen=True, eq=False)
+class OrientationSweep:
+    """All muscles' activations for a load of ``mass_kg`` at every orientation ``phi_deg`` at one posture."""
+
+    phi_deg: np.ndarray  # (k,)
+    activations: np.ndarray  # (k, m)
+    status: tuple[str, ...]  # per orientation
+    mass_kg: float
+    directions: np.ndarray  # (k, 3) unit load directions, thorax frame
+    elbow_point: np.ndarray  # (3,) where the load acts, thorax frame [m]
+    long_axis: np.ndarray  # (3,) u, thorax frame
+    reference: np.ndarray  # (3,) e_ref (φ = 0), thorax frame
+    max_residual: float  # [N·m]
+    muscle_names: tuple[str, ...]
+
+    def curve(self, model: Model, muscle: str) -> np.ndarray:
+        """Activation against φ of a muscle or group alias (group: PCSA-weighted mean activation)."""
+        return group_activation(model, self.activations, muscle)
+
+
+def group_activation(model: Model, activations: np.ndarray, muscle: str) -> np.ndarray:
+    """Activation of a muscle, or the PCSA-weighted mean of a group alias (e.g. SUPR), along the last axis."""
+    idx = list(model.muscle_group(muscle))
+    if len(idx) == 1:
+        return activations[..., idx[0]]
+    w = hill_parameters(model).pcsa[idx]
+    return activations[..., idx] @ (w / w.sum())
+
+
+def load_frame(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(elbow point, long axis u, reference e_ref), thorax frame, of the OLO load at this posture."""
+    data = forward_kinematics(model, posture)
+    elbow = data.oMf[model.frame_ids["centelbow"]].translation.copy()
+    M_h = data.oMf[model.frame_ids["humerus"]]
+    u = elbow - M_h.translation
+    u /= np.linalg.norm(u)
+    x_h = M_h.rotation[:, 0]
+    e_ref = x_h - (x_h @ u) * u
+    e_ref /= np.linalg.norm(e_ref)
+    return elbow, u, e_ref
+
+
+def load_directions(u: np.ndarray, e_ref: np.ndarray, phi_deg: np.ndarray) -> np.ndarray:
+    """Unit load directions d(φ) = cos φ e_ref + sin φ (u × e_ref) (thorax frame) for φ [deg]."""
+    phi = np.radians(phi_deg)[:, None]
+    return np.cos(phi) * e_ref + np.sin(phi) * np.cross(u, e_ref)
+
+
+def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_deg: float = 1.0,
+               **options: Any) -> list[OrientationSweep]:
+    """Orientation sweeps at one posture for several load magnitudes, sharing one QP set-up."""
+    if not (np.isfinite(step_deg) and 0 < step_deg <= 90 and abs(360.0 / step_deg - round(360.0 / step_deg)) < 1e-9):
+        raise ShoulderPinError(f"step_deg must divide 360 and lie in (0, 90], got {step_deg}")
+    masses = [float(m) for m in masses]
+    if not all(np.isfinite(m) and m >= 0 for m in masses):
+        raise ShoulderPinError(f"masses must be finite and ≥ 0 kg, got {masses}")
+    if "gh_stability" in options and isinstance(options["gh_stability"], bool):
+        options["gh_stability"] = "kian2019" if options["gh_stability"] else "none"
+    opts = StaticsOptions(**options)
+    problem = build_problem(model, posture, (), opts)
+    data = forward_kinematics(model, posture)
+    elbow, u, e_ref = load_frame(model, posture)
+    # sensitivity of the right-hand sides to a force f at the elbow (linear in f)
+    body = BODIES.index("humerus")
+    Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
+    db = -problem.row_selection @ Jt  # (k_eq, 3)
+    du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
+    phi = np.arange(0.0, 360.0, step_deg)
+    dirs = load_directions(u, e_ref, phi)
+    g = float(np.linalg.norm(model.gravity))
+    qp = problem.qp
+    fast = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS)
+    fast.setup(qp)
+    sl = problem.slices["a"]
+    out = []
+    for mass in masses:
+        acts = np.zeros((len(phi), model.n_muscles))
+        status, worst = [], 0.0
+        for k, d in enumerate(dirs):
+            f = mass * g * d
+            fast.update(b=qp.b + db @ f, u=qp.u + du @ f if qp.n_in else None)
+            res = fast.solve(warm_start=True)
+            acts[k] = np.clip(res.x[sl], 0.0, 1.0)
+            status.append(res.status)
+            if res.status == "optimal":
+                worst = max(worst, res.primal_residual)
+        out.append(OrientationSweep(phi, acts, tuple(status), mass, dirs, elbow, u, e_ref, worst, model.muscle_names))
+    return out
+
+
+def orientation_sweep(model: Model, posture: Posture, mass_kg: float, step_deg: float = 1.0,
+                      **options: Any) -> OrientationSweep:
+    """All muscles' activations for a load of ``mass_kg``·g at the elbow, φ over [0°, 360°)."""
+    return sweep_many(model, posture, [mass_kg], step_deg=step_deg, **options)[0]
+
+
+def curve_olo(phi_deg: np.ndarray, curve: np.ndarray, **thresholds: Any) -> OLOResult:
+    """OLO of one curve. The paper's moving average spans 15 samples of a 1° sweep: the default span is
+    kept at 15° of arc for other steps (the nearest odd number of samples, at least 1)."""
+    if "span" not in thresholds:
+        step = float(phi_deg[1] - phi_deg[0]) if len(phi_deg) > 1 else 360.0
+        n = max(1, int(round(15.0 / step)))
+        thresholds["span"] = min(n if n % 2 else n + 1, len(phi_deg) if len(phi_deg) % 2 else len(phi_deg) - 1)
+    return optimal_load_orientation_curve(phi_deg, curve, **thresholds)
+
+
+def optimal_load_orientation(sweep: OrientationSweep, muscle: str, model: Model | None = None, **thresholds: Any) -> OLOResult:
+    """The OLO of ``muscle`` from a sweep (moving average 15 samples, ≥ 90 % interval, max ≥ 0.02).
+
+    ``thresholds``: ``span``, ``ratio``, ``min_activation``, ``insensitive_span_deg`` (the paper's defaults;
+    see :func:`curve_olo` for the span of coarser sweeps).
+    """
+    if model is None:
+        if muscle not in sweep.muscle_names:
+            raise ShoulderPinError(f"pass the model to resolve the alias {muscle!r}")
+        curve = sweep.activations[:, sweep.muscle_names.index(muscle)]
+    else:
+        curve = sweep.curve(model, muscle)
+    return curve_olo(sweep.phi_deg, curve, **thresholds)
+
+
+def _direction_at(sweep: OrientationSweep, phi_deg: float) -> np.ndarray:
+    return load_directions(sweep.long_axis, sweep.reference, np.array([phi_deg]))[0]
+
+
+@dataclass(frozen=True)
+class OLOCluster:
+    """Per posture the OLO over magnitudes, its spread, a regression along the trajectory, 3-D arrows."""
+
+    muscle: str
+    x: np.ndarray  # trajectory parameter (e.g. elevation [deg]) per posture
+    per_load_olo_deg: np.ndarray  # (n_postures, n_masses), NaN where invalid
+    mean_olo_deg: np.ndarray  # (n_postures,), NaN where no valid OLO
+    spread_deg: np.ndarray
+    fitted_olo_deg: np.ndarray  # regression along the trajectory, evaluated at x
+    several_regions: np.ndarray  # bool per posture (any magnitude)
+    arrows_origin: np.ndarray  # (n_postures, 3) elbow centre, thorax [m]
+    arrows_direction: np.ndarray  # (n_postures, 3) unit direction at the mean OLO, thorax (NaN if none)
+    masses: tuple[float, ...]
+
+
+def olo_cluster(model: Model, trajectory: Sequence[Posture], muscle: str, masses: Sequence[float] = DEFAULT_MASSES,
+                *, x: Sequence[float] | None = None, step_deg: float = 1.0, sweeps: Any = None,
+                **options: Any) -> OLOCluster:
+    """OLO of ``muscle`` along a trajectory over load magnitudes (paper 000, Figs. 11–13).
+
+    ``sweeps`` may pass precomputed ``[[OrientationSweep per mass] per posture]`` (as a study does).
+    """
+    model.muscle_group(muscle)  # validates the name
+    x_arr = np.arange(len(trajectory), dtype=float) if x is None else np.asarray(x, dtype=float)
+    per = np.full((len(trajectory), len(masses)), np.nan)
+    several = np.zeros(len(trajectory), bool)
+    origins, dirs = np.zeros((len(trajectory), 3)), np.full((len(trajectory), 3), np.nan)
+    means, spreads = np.full(len(trajectory), np.nan), np.full(len(trajectory), np.nan)
+    for i, posture in enumerate(trajectory):
+        pose_sweeps = sweeps[i] if sweeps is not None else sweep_many(model, posture, masses, step_deg=step_deg, **options)
+        for j, sw in enumerate(pose_sweeps):
+            res = optimal_load_orientation(sw, muscle, model)
+            if res.valid and res.olo_deg is not None:
+                per[i, j] = res.olo_deg
+            several[i] |= res.several_regions
+        origins[i] = pose_sweeps[0].elbow_point
+        ok = np.isfinite(per[i])
+        if ok.any():
+            means[i] = circular_mean_deg(per[i, ok])
+            spreads[i] = circular_spread_deg(per[i, ok])
+            dirs[i] = _direction_at(pose_sweeps[0], means[i])
+    ok = np.isfinite(means)
+    fitted = np.full(len(trajectory), np.nan)
+    if ok.sum() >= 2:
+        fit = circular_regression(x_arr[ok], means[ok], degree=1)
+        fitted = np.array([fit(v) for v in x_arr])
+    return OLOCluster(muscle, x_arr, per, means, spreads, fitted, several, origins, dirs, tuple(masses))
+
+
+@dataclass(frozen=True)
+class TrainingComparison:
+    """Mean activation per muscle over a trajectory: weight lifting against OLO loading (paper 000, Fig. 14)."""
+
+    mass_kg: float
+    muscles: tuple[str, ...]
+    weight_lifting: np.ndarray  # (m,)
+    olo: np.ndarray  # (m,)
+    increase_pct: np.ndarray  # (m,), NaN where weight lifting gives 0
+    valid: np.ndarray  # (m,) bool: a valid OLO at every posture
+
+    def as_dict(self, trajectory: dict[str, Any]) -> dict[str, Any]:
+        mus = {n: {"weight_lifting": float(w), "olo": float(o),
+                   "increase_pct": None if not np.isfinite(p) else float(p), "valid": bool(v)}
+               for n, w, o, p, v in zip(self.muscles, self.weight_lifting, self.olo, self.increase_pct, self.valid)}
+        inc = self.increase_pct[self.valid & np.isfinite(self.increase_pct)]
+        return {"mass_kg": self.mass_kg, "trajectory": trajectory, "muscles": mus,
+                "mean_increase_pct": float(np.mean(inc)) if inc.size else None}
+
+
+def training_comparison(model: Model, trajectory: Sequence[Posture], mass_kg: float, *, step_deg: float = 1.0,
+                        muscles: Sequence[str] | None = None, progress: Callable[[int], None] | None = None,
+                        sweeps: Sequence[OrientationSweep] | None = None, **options: Any) -> TrainingComparison:
+    """Weight lifting (the load vertical, downward, at the elbow) against loading along each muscle's OLO.
+
+    The OLO activation of a muscle at a posture is its activation at the OLO orientation of that posture
+    (the sample nearest the OLO); where the OLO is invalid, the orientation of its largest activation.
+    """
+    names = tuple(muscles) if muscles is not None else model.muscle_names
+    wl = np.zeros((len(trajectory), len(names)))
+    ol = np.zeros_like(wl)
+    valid = np.ones(len(names), bool)
+    down = np.asarray(model.gravity) / np.linalg.norm(model.gravity)
+    for i, posture in enumerate(trajectory):
+        sw = sweeps[i] if sweeps is not None else orientation_sweep(model, posture, mass_kg, step_deg, **options)
+        # weight lifting: a free weight pulls straight down, also along the humerus: solve it as is
+        local = model.landmark_location("centelbow")[1]
+        wl_sol = solve(model, posture, [PointForce(("humerus", local), mass_kg * np.linalg.norm(model.gravity) * down)],
+                       **options)
+        for j, name in enumerate(names):
+            curve = sw.curve(model, name)
+            wl[i, j] = group_activation(model, wl_sol.activations, name)
+            res = curve_olo(sw.phi_deg, curve)
+            if res.valid and res.olo_deg is not None:
+                k = int(np.argmin(np.abs(((sw.phi_deg - res.olo_deg) + 180.0) % 360.0 - 180.0)))
+            else:
+                valid[j] = False
+                k = int(np.argmax(curve))
+            ol[i, j] = curve[k]
+        if progress is not None:
+            progress(i + 1)
+    wl_mean, ol_mean = wl.mean(axis=0), ol.mean(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inc = np.where(wl_mean > 1e-9, 100.0 * (ol_mean - wl_mean) / wl_mean, np.nan)
+    return TrainingComparison(float(mass_kg), names, wl_mean, ol_mean, inc, valid)

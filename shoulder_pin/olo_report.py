@@ -1,0 +1,134 @@
+"""OLO and training reports: the studies behind ``shoulder-pin olo`` and ``shoulder-pin train``.
+
+Each writes CSV + JSON + PNG files into an output folder, atomically, and returns the JSON content.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from shoulder_pin.model import Model
+from shoulder_pin.olo import olo_cluster, optimal_load_orientation, training_comparison
+from shoulder_pin.posture import Posture
+from shoulder_pin.study import run_olo_study
+from shoulder_pin.trajectory import write_text_atomic
+
+__all__ = ["olo_report", "training_report"]
+
+
+def _json(obj: Any) -> str:
+    def conv(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {str(k): conv(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [conv(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return conv(v.tolist())
+        if isinstance(v, (np.floating, float)):
+            return None if not np.isfinite(v) else float(v)
+        if isinstance(v, (np.integer, np.bool_)):
+            return v.item()
+        return v
+    return json.dumps(conv(obj), indent=1, allow_nan=False)
+
+
+def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float], muscles: Sequence[str],
+               masses: Sequence[float], out_dir: str | Path, *, step_deg: float = 1.0, resume: bool = False,
+               plane: float = 0.0, plots: bool = True, progress: Callable[[int], None] | None = None,
+               **options: Any) -> dict[str, Any]:
+    """Per muscle and posture: OLO, regions, max activation, validity; the cluster fit; CSV/JSON/PNG."""
+    out = Path(out_dir)
+    study = run_olo_study(model, postures, masses, step_deg=step_deg, out_dir=out, resume=resume,
+                          progress=progress, **options)
+    x = np.asarray(elevations, dtype=float)
+    report: dict[str, Any] = {"plane_deg": plane, "masses_kg": list(study.masses), "step_deg": step_deg,
+                              "phi_reference": "humerus X axis projected normal to the long axis (GH → elbow); "
+                                               "φ right-handed about the long axis",
+                              "resumed_postures": study.resumed, "muscles": {}}
+    rows = []
+    for muscle in muscles:
+        cluster = olo_cluster(model, postures, muscle, study.masses, x=x, sweeps=study.sweeps)
+        per_posture = []
+        for i in range(len(postures)):
+            per_load = []
+            for j, m in enumerate(study.masses):
+                res = optimal_load_orientation(study.sweeps[i][j], muscle, model)
+                per_load.append({"mass_kg": m, "olo_deg": res.olo_deg, "regions": [list(r) for r in res.regions],
+                                 "max_activation": res.max_activation, "valid": res.valid,
+                                 "several_regions": res.several_regions, "insensitive": res.insensitive})
+                rows.append([muscle, x[i], m, res.olo_deg, res.max_activation, res.valid, len(res.regions)])
+            main = per_load[len(per_load) // 2]
+            per_posture.append({"elevation_deg": x[i], "olo_deg": cluster.mean_olo_deg[i],
+                                "spread_deg": cluster.spread_deg[i], "regions": main["regions"],
+                                "max_activation": max(p["max_activation"] for p in per_load),
+                                "valid": bool(np.isfinite(cluster.mean_olo_deg[i])),
+                                "fitted_olo_deg": cluster.fitted_olo_deg[i],
+                                "arrow_origin_m": cluster.arrows_origin[i], "arrow_direction": cluster.arrows_direction[i],
+                                "per_load": per_load})
+        report["muscles"][muscle] = {"postures": per_posture,
+                                     "cluster_fit": {"method": "circular linear regression of the mean OLO on elevation",
+                                                     "fitted_olo_deg": cluster.fitted_olo_deg}}
+        if plots:
+            from shoulder_pin.plots import plot_olo_vs_trajectory, plot_polar_activation
+
+            plot_olo_vs_trajectory(out / f"olo_{muscle}.png", x, cluster.per_load_olo_deg, cluster.mean_olo_deg,
+                                   cluster.fitted_olo_deg, study.masses, muscle)
+            j = len(study.masses) // 2
+            chosen = sorted({0, len(postures) // 2, len(postures) - 1})
+            curves = {f"{x[i]:g}°": study.sweeps[i][j].curve(model, muscle) for i in chosen}
+            olos = {f"{x[i]:g}°": optimal_load_orientation(study.sweeps[i][j], muscle, model).olo_deg for i in chosen}
+            plot_polar_activation(out / f"polar_{muscle}.png", study.phi_deg, curves, olos,
+                                  f"{muscle}, {study.masses[j]:g} kg")
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["muscle", "elevation_deg", "mass_kg", "olo_deg", "max_activation", "valid", "n_regions"])
+    writer.writerows(rows)
+    write_text_atomic(out / "olo_table.csv", buf.getvalue())
+    write_text_atomic(out / "olo.json", _json(report))
+    return json.loads(_json(report))
+
+
+def training_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float], mass_kg: float,
+                    out_dir: str | Path, *, plane: float = 0.0, step_deg: float = 1.0,
+                    masses: Sequence[float] | None = None, plots: bool = True,
+                    progress: Callable[[int], None] | None = None, **options: Any) -> dict[str, Any]:
+    """Weight lifting against OLO loading for every muscle (Fig. 14), and against load magnitude (Figs. 16–17)."""
+    out = Path(out_dir)
+    comp = training_comparison(model, postures, mass_kg, step_deg=step_deg, progress=progress, **options)
+    trajectory = {"plane_deg": plane, "from_deg": float(elevations[0]), "to_deg": float(elevations[-1]),
+                  "n_postures": len(postures)}
+    result = comp.as_dict(trajectory)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["muscle", "weight_lifting", "olo", "increase_pct", "valid"])
+    for n, w, o, p, v in zip(comp.muscles, comp.weight_lifting, comp.olo, comp.increase_pct, comp.valid):
+        writer.writerow([n, repr(float(w)), repr(float(o)), "" if not np.isfinite(p) else repr(float(p)), bool(v)])
+    write_text_atomic(out / "training.csv", buf.getvalue())
+    if masses:
+        by_load = {"masses_kg": list(masses), "weight_lifting": {}, "olo": {}}
+        for m in masses:
+            c = training_comparison(model, postures, m, step_deg=step_deg, **options)
+            for n, w, o in zip(c.muscles, c.weight_lifting, c.olo):
+                by_load["weight_lifting"].setdefault(n, []).append(float(w))
+                by_load["olo"].setdefault(n, []).append(float(o))
+        result["by_load"] = by_load
+        if plots:
+            from shoulder_pin.plots import plot_activation_vs_load
+
+            plot_activation_vs_load(out / "activation_vs_load_olo.png", masses,
+                                    {n: np.array(v) for n, v in by_load["olo"].items()}, "OLO loading")
+            plot_activation_vs_load(out / "activation_vs_load_weight_lifting.png", masses,
+                                    {n: np.array(v) for n, v in by_load["weight_lifting"].items()}, "weight lifting")
+    if plots:
+        from shoulder_pin.plots import plot_training_bars
+
+        plot_training_bars(out / "training.png", comp.muscles, comp.weight_lifting, comp.olo,
+                           f"{mass_kg:g} kg, plane {plane:g}°, {elevations[0]:g}°→{elevations[-1]:g}°")
+    write_text_atomic(out / "training.json", _json(result))
+    return json.loads(_json(result))

@@ -1,0 +1,103 @@
+"""Long OLO studies with checkpoints: every finished posture is saved atomically and can be resumed.
+
+A study is the orientation sweeps of a trajectory (postures × magnitudes × orientations × muscles).
+Each posture's activations go to ``<out>/checkpoints/posture_<i>.npz`` (numpy ``savez``, read back with
+``allow_pickle=False``) through a temporary file and ``os.replace``, together with the study's key
+(masses, step, posture rotations), so ``resume=True`` reuses exactly the postures already done and
+refuses checkpoints of another study.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.model import Model
+from shoulder_pin.olo import OrientationSweep, load_directions, load_frame, sweep_many
+from shoulder_pin.posture import Posture
+
+__all__ = ["StudyError", "StudyResult", "run_olo_study"]
+
+
+class StudyError(ShoulderPinError):
+    """A checkpoint folder belongs to another study, or a checkpoint is unreadable."""
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """Activations (n_postures, n_masses, n_phi, n_muscles) and the sweeps they came from."""
+
+    activations: np.ndarray
+    phi_deg: np.ndarray
+    masses: tuple[float, ...]
+    sweeps: tuple[tuple[OrientationSweep, ...], ...]  # [posture][mass]
+    resumed: int  # postures read from checkpoints
+
+
+def _key(postures: Sequence[Posture], masses: Sequence[float], step_deg: float, options: dict[str, Any]) -> str:
+    payload = {"masses": [float(m) for m in masses], "step_deg": float(step_deg),
+               "options": {k: str(v) for k, v in sorted(options.items())},
+               "q": [np.round(p.q, 12).tolist() for p in postures]}
+    return json.dumps(payload, sort_keys=True)
+
+
+def _save_atomic(path: Path, **arrays: np.ndarray) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run_olo_study(model: Model, postures: Sequence[Posture], masses: Sequence[float], *, step_deg: float = 1.0,
+                  out_dir: str | Path | None = None, resume: bool = False,
+                  progress: Callable[[int], None] | None = None, **options: Any) -> StudyResult:
+    """Orientation sweeps of every posture and magnitude, checkpointed into ``out_dir`` when given."""
+    key = _key(postures, masses, step_deg, options)
+    ckpt = Path(out_dir) / "checkpoints" if out_dir is not None else None
+    if ckpt is not None:
+        ckpt.mkdir(parents=True, exist_ok=True)
+        key_file = ckpt / "study.json"
+        if key_file.exists() and resume and key_file.read_text() != key:
+            raise StudyError(f"{ckpt} holds checkpoints of another study (other postures, masses, step or "
+                             f"options); use another --out folder or drop --resume")
+        if not resume:
+            for old in ckpt.glob("posture_*.npz"):
+                old.unlink()
+        key_file.write_text(key)
+    all_sweeps, acts, resumed = [], [], 0
+    for i, posture in enumerate(postures):
+        path = ckpt / f"posture_{i:04d}.npz" if ckpt is not None else None
+        sweeps = None
+        if path is not None and resume and path.exists():
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    a, phi, status = z["activations"], z["phi_deg"], z["status"]
+            except Exception as exc:  # a damaged file: say which, the user deletes it to recompute
+                raise StudyError(f"checkpoint {path} is unreadable ({exc}); delete it to recompute") from None
+            elbow, u, e_ref = load_frame(model, posture)
+            dirs = load_directions(u, e_ref, phi)
+            sweeps = tuple(OrientationSweep(phi, a[j], tuple(str(s) for s in status[j]), float(m), dirs, elbow, u,
+                                            e_ref, float("nan"), model.muscle_names) for j, m in enumerate(masses))
+            resumed += 1
+        if sweeps is None:
+            sweeps = tuple(sweep_many(model, posture, masses, step_deg=step_deg, **options))
+            if path is not None:
+                _save_atomic(path, activations=np.array([s.activations for s in sweeps]),
+                             phi_deg=sweeps[0].phi_deg, status=np.array([list(s.status) for s in sweeps]))
+        all_sweeps.append(sweeps)
+        acts.append([s.activations for s in sweeps])
+        if progress is not None:
+            progress(i + 1)
+    return StudyResult(np.array(acts), all_sweeps[0][0].phi_deg, tuple(float(m) for m in masses),
+                       tuple(all_sweeps), resumed)
