@@ -331,6 +331,29 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from shoulder_pin.bench import run_benchmarks
+
+    model = _load(args)
+    say = None if args.json else (lambda stage: print(f"  timing {stage} …", file=sys.stderr))
+    out = run_benchmarks(model, n=args.n, study=args.full_study, progress=say)
+    if args.json:
+        _print_json(out)
+        return 0
+    m = out["machine"]
+    print(f"{m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}; {out['n_postures']} postures")
+    print(f"{'stage':<14}{'p50 [µs]':>11}{'p99 [µs]':>11}{'max [µs]':>11}")
+    for name, st in out["stages"].items():
+        print(f"{name:<14}{st['p50_us']:11.1f}{st['p99_us']:11.1f}{st['max_us']:11.1f}")
+    q = out["qp_solve_us"]
+    print(f"warm QP re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
+    o = out["olo_ms"]
+    print(f"OLO sweep (360 orientations, one load): p50 {o['p50']:.1f} ms, max {o['max']:.1f} ms")
+    kind = "measured" if out["olo_study_measured"] else "extrapolated from 2 postures"
+    print(f"paper's OLO study (61 postures × 12 loads × 360): {out['olo_study_s']:.1f} s ({kind})")
+    return 0
+
+
 def cmd_import_osim(args: argparse.Namespace) -> int:
     from shoulder_pin.io.opensim import import_osim
 
@@ -428,6 +451,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--masses", default=None, help="also the mean activation against load START:STOP:STEP [kg]")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     study_args(p)
+
+    p = add("bench", cmd_bench, "time every stage (p50/p99/max), the OLO sweep and the OLO study")
+    p.add_argument("-n", type=int, default=500, help="postures of the benchmark trajectory (default 500)")
+    p.add_argument("--full-study", action="store_true", help="run the whole OLO study instead of extrapolating")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+    from shoulder_pin.emg import add_cli as add_compare_emg
+
+    add_compare_emg(sub)
 
     p = add("import-osim", cmd_import_osim, "convert an OpenSim thoracoscapular model to URDF + YAML", model=False)
     p.add_argument("file", help="the .osim file")

@@ -28,6 +28,7 @@ thorax in Y–X–Y (plane of elevation, elevation, axial rotation), intrinsic, 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -80,11 +81,16 @@ class Posture:
             raise UnknownNameError("ball joint", joint, BALL_JOINTS)
         return getattr(self, joint)
 
-    @property
+    @cached_property
     def q(self) -> np.ndarray:
-        """Configuration of the spherical Pinocchio model (14,): quaternions (x, y, z, w), elbow, forearm."""
-        return np.concatenate([quaternion_from_matrix(self.sc), quaternion_from_matrix(self.ac),
-                               quaternion_from_matrix(self.gh), [self.elbow_flexion, self.pro_sup]])
+        """Configuration of the spherical Pinocchio model (14,): quaternions (x, y, z, w), elbow, forearm.
+
+        Computed once per posture (read-only array).
+        """
+        q = np.concatenate([quaternion_from_matrix(self.sc), quaternion_from_matrix(self.ac),
+                            quaternion_from_matrix(self.gh), [self.elbow_flexion, self.pro_sup]])
+        q.setflags(write=False)
+        return q
 
     @property
     def q_revolute(self) -> np.ndarray:

@@ -21,7 +21,7 @@ and its ligaments carry it, as the source model locks that rotation; the carried
 
 Objectives (``criterion``): ``stress2`` Σ w (F/PCSA)² [MPa²] (default, the papers'), ``volume_stress2``
 Σ w (F l_f / V)², ``activation2`` Σ w a², and the linear programs ``stress1`` Σ w F/PCSA and ``minmax``
-max w F/PCSA. A tiny regularisation (1e-10 a², 1e-12 c²) makes the solution unique where a muscle has no
+max w F/PCSA. A tiny regularisation (1e-8 a², 1e-8 c² with c in kN) makes the solution unique where a muscle has no
 active capacity. Contact forces are kN inside the QP (reported in N). Reserve moments, when on, cost ``reserve_weight`` per (N·m)².
 """
 
@@ -93,6 +93,9 @@ class StaticsOptions:
             raise UnknownNameError("GH stability cone", self.gh_stability, tuple(GH_CONES))
         if self.sc_axial not in SC_AXIAL_MODES:
             raise UnknownNameError("sc_axial mode", self.sc_axial, SC_AXIAL_MODES)
+        if self.reserves and self.criterion in LP_CRITERIA:
+            raise UnknownNameError("criterion with reserves=True", self.criterion,
+                                   tuple(c for c in CRITERIA if c not in LP_CRITERIA))
         if self.passive not in PASSIVE_MODES:
             raise UnknownNameError("passive mode", self.passive, PASSIVE_MODES)
 
@@ -216,7 +219,7 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
     m = model.n_muscles
     q = posture.q
     if velocity is None and acceleration is None:
-        tau_req = pin.computeGeneralizedGravity(model.pin_spherical, data, q).copy()
+        tau_req = pin.rnea(model.pin_spherical, data, q, np.zeros(model.nv), np.zeros(model.nv)).copy()  # fills data.f
     else:
         v = np.zeros(model.nv) if velocity is None else np.asarray(velocity, float)
         a = np.zeros(model.nv) if acceleration is None else np.asarray(acceleration, float)
@@ -268,12 +271,12 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
     # reactions: force of the distal subtree on the proximal bone = Σ external forces on the subtree
     owner_forces = _muscle_subtree_forces(paths, m)
     g = np.asarray(model.gravity)
-    masses = np.array([model.body_masses[b] for b in BODIES])
     reactions = {}
     for joint, (child, _bone) in _REACTIONS.items():
         G = np.zeros((3, n))
         G[:, slices["a"]] = owner_forces[joint] * f_act
-        F0 = owner_forces[joint] @ f_pas + masses[child:].sum() * g
+        jid = model.pin_spherical.getJointId(joint)
+        F0 = owner_forces[joint] @ f_pas - data.oMi[jid].rotation @ data.f[jid].linear  # Σ m (g − a_com), subtree
         for body, _p, force, _c in forces:
             if body >= child:
                 F0 = F0 + force
@@ -428,8 +431,10 @@ def _solution(model: Model, problem: StaticProblem, res: QPResult, x: np.ndarray
         elif status == "infeasible":  # the LP balances every row: the QP solver's certificate was wrong
             status, message = "error", f"{res.solver} reported infeasible but an LP balances every row; try solver='daqp'"
     reserves = x[sl["r"]] if "r" in sl else np.zeros(0)
+    # qpsolvers back-ends and the LPs give no objective for a failed solve: evaluate it at x
+    objective = float(res.objective) if np.isfinite(res.objective) else float(problem.qp.objective(x))
     return StaticSolution(status, a, forces, c, reactions, mag / problem.body_weight, angle, residual, sc_axial,
-                          reserves, float(res.objective), elapsed, int(res.iterations), model.muscle_names,
+                          reserves, objective, elapsed, int(res.iterations), model.muscle_names,
                           infeasible_axes, max_scale, message)
 
 

@@ -96,3 +96,13 @@ def test_olo_writes_json_with_contract_keys(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     assert main(["olo", "--muscle", "Deltoid", "--from", "20", "--to", "40", "--out", str(tmp_path)]) == 1
     assert "valid muscle names" in capsys.readouterr().err
+
+
+def test_bench_json_contract(capsys):
+    assert main(["bench", "-n", "5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"machine", "stages", "end_to_end_us", "qp_solve_us", "olo_ms", "olo_study_s"} <= set(out)
+    for stage in ("kinematics", "paths", "moment_arms", "qp_build", "qp_solve", "end_to_end"):
+        assert set(out["stages"][stage]) == {"p50_us", "p99_us", "max_us"}
+        assert 0 < out["stages"][stage]["p50_us"] <= out["stages"][stage]["max_us"]
+    assert out["olo_study_s"] > 0

@@ -1,0 +1,140 @@
+"""Benchmarks of every stage (p50 / p99 / max), run by ``shoulder-pin bench`` and ``benchmarks/run.py``.
+
+The trajectory is a slow abduction–adduction in the scapular plane (elevation 10°→120°→10°, plane 30°,
+elbow fixed) with 1 kg in the hand, sampled at ``n`` postures. Times are wall-clock
+(``time.perf_counter``) per call, after one warm-up pass, single thread.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from shoulder_pin.hill import muscle_capacity
+from shoulder_pin.loads import HandLoad
+from shoulder_pin.model import Model
+from shoulder_pin.moment_arms import moment_arms_from_paths
+from shoulder_pin.olo import sweep_many
+from shoulder_pin.paths import compute_paths
+from shoulder_pin.posture import forward_kinematics
+from shoulder_pin.solvers import ProxQPSolver
+from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
+
+__all__ = ["machine_info", "percentiles_us", "run_benchmarks", "trajectory"]
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU model, core count, Python and numpy versions of this machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "platform": platform.platform()}
+
+
+def percentiles_us(samples_s: list[float]) -> dict[str, float]:
+    """p50 / p99 / max of durations [s] in microseconds."""
+    a = np.asarray(samples_s) * 1e6
+    return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)), "max_us": float(a.max())}
+
+
+def trajectory(model: Model, n: int) -> list:
+    """``n`` postures of the benchmark trajectory (see the module docstring)."""
+    t = np.linspace(0.0, 1.0, n)
+    elevation = 10.0 + 110.0 * np.sin(np.pi * t)
+    return [model.rhythm_posture(e, 30.0) for e in elevation]
+
+
+def _time(fn: Callable[[Any], Any], items: list) -> list[float]:
+    fn(items[0])
+    out = []
+    for item in items:
+        t0 = time.perf_counter()
+        fn(item)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: bool = False,
+                   progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Time each stage over the trajectory; the OLO sweep; the paper's whole OLO study (estimate or full).
+
+    Returns the ``shoulder-pin bench --json`` object: ``machine``, ``stages`` {stage: p50/p99/max µs},
+    ``end_to_end_us``, ``qp_solve_us`` (warm re-solve after a right-hand-side change), ``olo_ms``
+    (one 1° sweep, one magnitude), ``olo_study_s`` (61 postures × 12 magnitudes × 360 orientations:
+    measured when ``study`` else extrapolated from 2 postures) and ``olo_study_measured``.
+    """
+    say = progress or (lambda s: None)
+    postures = trajectory(model, n)
+    loads = [HandLoad(1.0)]
+    opts = StaticsOptions()
+    stages: dict[str, dict[str, float]] = {}
+    say("kinematics")
+    stages["kinematics"] = percentiles_us(_time(lambda p: forward_kinematics(model, p), postures))
+    say("paths")
+    stages["paths"] = percentiles_us(_time(lambda p: compute_paths(model, p), postures))
+    paths = [compute_paths(model, p) for p in postures]
+    pairs = list(zip(postures, paths))
+    say("moment arms")
+    stages["moment_arms"] = percentiles_us(_time(lambda pp: moment_arms_from_paths(model, pp[0], pp[1], include_forearm=True), pairs))
+    say("capacity")
+    stages["capacity"] = percentiles_us(_time(lambda pp: muscle_capacity(model, pp[1].lengths, opts.passive), pairs))
+    say("qp build")
+    stages["qp_build"] = percentiles_us(_time(lambda pp: build_problem(model, pp[0], loads, opts, paths=pp[1]), pairs))
+    problems = [build_problem(model, p, loads, opts, paths=pa) for p, pa in pairs]
+    qp0 = problems[0].qp
+    fast = ProxQPSolver(qp0.n, qp0.n_eq, qp0.n_in, **PROXQP_DEFAULTS)
+    say("qp solve")
+
+    def solve_pose(problem: Any) -> None:
+        fast.setup(problem.qp)
+        fast.solve(warm_start=True)
+
+    stages["qp_solve"] = percentiles_us(_time(solve_pose, problems))
+    say("end to end")
+    stages["end_to_end"] = percentiles_us(_time(lambda p: solve(model, p, loads), postures))
+    # warm re-solve after a change of b only (a load sweep at one posture)
+    fast.setup(qp0)
+    fast.solve(warm_start=False)
+    rng = np.random.default_rng(0)
+    bs = [qp0.b + rng.normal(scale=0.05, size=qp0.b.shape) for _ in range(max(200, n))]
+
+    def resolve(b: np.ndarray) -> None:
+        fast.update(b=b)
+        fast.solve(warm_start=True)
+
+    qp_solve = percentiles_us(_time(resolve, bs))
+    say("olo sweep")
+    mid = postures[len(postures) // 4]
+    olo = [t * 1e3 for t in _time(lambda _: sweep_many(model, mid, [2.0]), list(range(olo_repeats)))]
+    olo_ms = {"p50": float(np.percentile(olo, 50)), "p99": float(np.percentile(olo, 99)), "max": float(max(olo))}
+    say("olo study")
+    masses = list(np.arange(0.5, 6.01, 0.5))
+    study_postures = [model.rhythm_posture(e, 0.0) for e in np.arange(20.0, 80.01, 1.0)]
+    t0 = time.perf_counter()
+    sample = study_postures if study else study_postures[:2]
+    for p in sample:
+        sweep_many(model, p, masses)
+    elapsed = time.perf_counter() - t0
+    study_s = elapsed if study else elapsed * len(study_postures) / len(sample)
+    e2e = stages["end_to_end"]
+    return {
+        "machine": machine_info(),
+        "n_postures": n,
+        "stages": stages,
+        "end_to_end_us": {"p50": e2e["p50_us"], "p99": e2e["p99_us"], "max": e2e["max_us"]},
+        "qp_solve_us": {"p50": qp_solve["p50_us"], "p99": qp_solve["p99_us"], "max": qp_solve["max_us"]},
+        "olo_ms": olo_ms,
+        "olo_study_s": float(study_s),
+        "olo_study_measured": bool(study),
+    }
