@@ -14,24 +14,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.fileio import to_jsonable
 
 __all__ = ["main"]
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    return value
-
-
 def _print_json(obj: Any) -> None:
-    print(json.dumps(_jsonable(obj), indent=1, allow_nan=False))
+    print(json.dumps(to_jsonable(obj), indent=1, allow_nan=False))
 
 
 def _load(args: argparse.Namespace):  # noqa: ANN202 - returns ShoulderModel

@@ -28,9 +28,7 @@ import argparse
 import csv
 import json
 import math
-import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from shoulder_pin.errors import ShoulderPinError, UnknownNameError
+from shoulder_pin.fileio import atomic_target
 
 __all__ = ["QUANTITIES", "EMGDataError", "MissingExtraError", "add_cli", "compare_emg", "read_table"]
 
@@ -276,15 +275,8 @@ def _plot(results: dict[str, dict[str, Any]], quantity: str, path: Path) -> Path
         ax2.set_ylabel(f"predicted {unit}", color="tab:red")
         stat = "no regression" if math.isnan(r["r"]) else f"r = {r['r']:.2f}, p = {r['p']:.2g}, n = {r['n']}"
         ax.set_title(f"{muscle}: {stat}", fontsize=9)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)  # written atomically
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=110)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_target(path, suffix=".png") as tmp:  # a Figure without pyplot needs no closing
+        fig.savefig(tmp, format="png", dpi=110)
     return path
 
 

@@ -24,35 +24,46 @@ from shoulder_pin.model import Model
 from shoulder_pin.paths import MusclePaths, compute_paths
 from shoulder_pin.posture import Posture, forward_kinematics
 
-__all__ = ["JOINT_ROWS", "moment_arms", "moment_arms_from_paths", "moment_arms_joint_angles"]
+__all__ = ["JOINT_ROWS", "moment_arms", "moment_arms_from_paths", "moment_arms_joint_angles", "point_forces"]
 
 JOINT_ROWS = ("sc_x", "sc_y", "sc_z", "ac_x", "ac_y", "ac_z", "gh_x", "gh_y", "gh_z", "elbow_flexion", "pro_sup")
 #: body index (into BODIES) of the first body each joint moves: SC→clavicle … pro_sup→radius
 _CHILD_BODY = (1, 2, 3, 4, 5)
 
 
-def _point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Stacked points (K, 3), f (K, 3), body (K,), muscle id (K,), moving rates (K, 3)."""
-    pts, fs, bodies, owner, rates = [], [], [], [], []
-    for m, (P, body, is_arc, rate) in enumerate(zip(paths.points, paths.bodies, paths.is_arc, paths.moving_rate)):
-        d = np.diff(P, axis=0)
-        n = np.linalg.norm(d, axis=1)
-        e = np.where((~is_arc & (n > 1e-12))[:, None], d / np.where(n > 1e-12, n, 1.0)[:, None], 0.0)
-        f = np.zeros_like(P)
-        f[1:] += e
-        f[:-1] -= e
-        pts.append(P)
-        fs.append(f)
-        bodies.append(body)
-        owner.append(np.full(len(P), m))
-        rates.append(rate)
-    return np.vstack(pts), np.vstack(fs), np.concatenate(bodies), np.concatenate(owner), np.vstack(rates)
+def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """All muscles' path points stacked: points (K, 3), ``f = ∂L/∂P`` (K, 3), body (K,), muscle (K,), moving rate (K, 3).
+
+    ``f_j = e_{j−1} − e_j`` with ``e`` the unit vectors of the straight segments (0 across arcs and across
+    muscles); a muscle of tension F pulls point j with ``−F f_j``. Computed once per ``paths`` (cached).
+    """
+    cached = paths.__dict__.get("_point_forces")
+    if cached is not None:
+        return cached
+    P = np.vstack(paths.points)
+    lengths = np.fromiter((len(p) for p in paths.points), dtype=int, count=len(paths.points))
+    owner = np.repeat(np.arange(len(lengths)), lengths)
+    body = np.concatenate(paths.bodies)
+    rate = np.vstack(paths.moving_rate)
+    arc_after = np.concatenate([np.append(a, False) for a in paths.is_arc])  # segment k → k+1 is an arc
+    d = P[1:] - P[:-1]
+    n = np.linalg.norm(d, axis=1)
+    straight = (owner[1:] == owner[:-1]) & ~arc_after[:-1] & (n > 1e-12)
+    e = np.where(straight[:, None], d / np.where(straight, n, 1.0)[:, None], 0.0)
+    f = np.zeros_like(P)
+    f[1:] += e
+    f[:-1] -= e
+    out = (P, f, body, owner, rate)
+    for a in out:
+        a.setflags(write=False)
+    object.__setattr__(paths, "_point_forces", out)
+    return out
 
 
 def moment_arms_from_paths(model: Model, posture: Posture, paths: MusclePaths, *,
                            include_forearm: bool = False) -> np.ndarray:
     """Moment arms (9 or 11, m) [m] from already computed paths (see the module docstring)."""
-    P, f, body, owner, rate = _point_forces(paths)
+    P, f, body, owner, rate = point_forces(paths)
     data = forward_kinematics(model, posture)
     n_mus = len(paths.points)
     grad = np.zeros((11, n_mus))

@@ -13,29 +13,17 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from shoulder_pin.fileio import to_jsonable, write_text_atomic
 from shoulder_pin.model import Model
 from shoulder_pin.olo import olo_cluster, optimal_load_orientation, training_comparison
 from shoulder_pin.posture import Posture
 from shoulder_pin.study import run_olo_study
-from shoulder_pin.trajectory import write_text_atomic
 
 __all__ = ["olo_report", "training_report"]
 
 
 def _json(obj: Any) -> str:
-    def conv(v: Any) -> Any:
-        if isinstance(v, dict):
-            return {str(k): conv(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [conv(x) for x in v]
-        if isinstance(v, np.ndarray):
-            return conv(v.tolist())
-        if isinstance(v, (np.floating, float)):
-            return None if not np.isfinite(v) else float(v)
-        if isinstance(v, (np.integer, np.bool_)):
-            return v.item()
-        return v
-    return json.dumps(conv(obj), indent=1, allow_nan=False)
+    return json.dumps(to_jsonable(obj), indent=1, allow_nan=False)
 
 
 def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float], muscles: Sequence[str],

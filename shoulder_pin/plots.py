@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
 from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.fileio import atomic_target
 
 __all__ = ["plot_activation_vs_load", "plot_olo_vs_trajectory", "plot_polar_activation", "plot_training_bars"]
 
@@ -26,17 +25,12 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
+        with atomic_target(path, suffix=".png") as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
     finally:
-        Path(tmp).unlink(missing_ok=True)
         _pyplot().close(fig)
-    return path
+    return Path(path)
 
 
 def plot_polar_activation(path: str | Path, phi_deg: np.ndarray, curves: dict[str, np.ndarray],

@@ -39,7 +39,7 @@ from shoulder_pin.glenoid import GH_CONES, glenoid_axes, glenoid_cone
 from shoulder_pin.hill import PASSIVE_MODES, fibre_state, hill_parameters, muscle_capacity
 from shoulder_pin.loads import Load, applied_forces, generalized_force
 from shoulder_pin.model import BODIES, Model
-from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths
+from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths, point_forces
 from shoulder_pin.paths import MusclePaths, compute_paths
 from shoulder_pin.posture import Posture, forward_kinematics
 from shoulder_pin.rhythm import contact_ellipsoid_scales
@@ -345,16 +345,13 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
 
 def _muscle_subtree_forces(paths: MusclePaths, m: int) -> dict[str, np.ndarray]:
     """Per joint, (3, m): the force a muscle of unit tension exerts on the subtree distal to the joint."""
-    out = {j: np.zeros((3, m)) for j in _REACTIONS}
-    for i, (P, body, is_arc) in enumerate(zip(paths.points, paths.bodies, paths.is_arc)):
-        d = np.diff(P, axis=0)
-        nrm = np.linalg.norm(d, axis=1)
-        e = np.where((~is_arc & (nrm > 1e-12))[:, None], d / np.where(nrm > 1e-12, nrm, 1.0)[:, None], 0.0)
-        f = np.zeros_like(P)
-        f[1:] += e
-        f[:-1] -= e
-        for joint, (child, _b) in _REACTIONS.items():
-            out[joint][:, i] = -np.sum(f[body >= child], axis=0)
+    _P, f, body, owner, _rate = point_forces(paths)
+    out = {}
+    for joint, (child, _b) in _REACTIONS.items():
+        mask = body >= child
+        per = np.zeros((m, 3))
+        np.add.at(per, owner[mask], f[mask])
+        out[joint] = -per.T
     return out
 
 

@@ -10,8 +10,6 @@ refuses checkpoints of another study.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -19,6 +17,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.fileio import atomic_target
 from shoulder_pin.model import Model
 from shoulder_pin.olo import OrientationSweep, load_directions, load_frame, sweep_many
 from shoulder_pin.posture import Posture
@@ -49,14 +48,8 @@ def _key(postures: Sequence[Posture], masses: Sequence[float], step_deg: float, 
 
 
 def _save_atomic(path: Path, **arrays: np.ndarray) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-    os.close(fd)
-    try:
+    with atomic_target(path, suffix=".npz") as tmp:
         np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def run_olo_study(model: Model, postures: Sequence[Posture], masses: Sequence[float], *, step_deg: float = 1.0,

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,28 +16,14 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from shoulder_pin.fileio import write_text_atomic
 from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
 from shoulder_pin.posture import Posture
 from shoulder_pin.solvers import ProxQPSolver, QPResult
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, StaticSolution, _solution, build_problem, solve_problem
 
-__all__ = ["TrajectoryResult", "solve_trajectory", "write_text_atomic"]
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and ``os.replace`` (never a half file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+__all__ = ["TrajectoryResult", "solve_trajectory"]
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,6 @@ Output is deterministic: importing the same file twice gives identical bytes.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +29,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from shoulder_pin.errors import ModelFileError
+from shoulder_pin.fileio import write_text_atomic
 from shoulder_pin.io.model_file import FORMAT, dump_model_file
 from shoulder_pin.io.osim_reader import OsimData, read_osim
 
@@ -302,17 +301,6 @@ def model_data_from_osim(data: OsimData) -> dict[str, Any]:
     }
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def import_osim(osim_path: str | Path, out_dir: str | Path) -> dict[str, Path]:
     """Convert an ``.osim`` thoracoscapular model into ``shoulder.urdf`` and ``muscles.yaml``.
 
@@ -332,6 +320,6 @@ def import_osim(osim_path: str | Path, out_dir: str | Path) -> dict[str, Path]:
     urdf = urdf_from_osim(data)
     yaml_text = dump_model_file(model_data_from_osim(data), _header(data))
     paths = {"urdf": out / "shoulder.urdf", "muscles": out / "muscles.yaml"}
-    _write_atomic(paths["urdf"], urdf)
-    _write_atomic(paths["muscles"], yaml_text)
+    write_text_atomic(paths["urdf"], urdf)
+    write_text_atomic(paths["muscles"], yaml_text)
     return paths
