@@ -117,6 +117,8 @@ class ProxQPOptions:
         compute_timings: ProxSuite's own timers (off: they cost a little on every call).
         verbose: ProxSuite's per-iteration print-out.
         feasibility_check_on_max_iter: On a max_iter stop, tell "infeasible" from "max_iter" with an LP.
+        retry_cold: When a warm-started solve does not end "optimal", solve once more from a cold start
+            (ProxSuite 0.8 can certify a feasible problem infeasible when started far from its solution).
     """
 
     eps_abs: float = 1e-9
@@ -131,6 +133,7 @@ class ProxQPOptions:
     compute_timings: bool = False
     verbose: bool = False
     feasibility_check_on_max_iter: bool = True
+    retry_cold: bool = True
 
     def __post_init__(self) -> None:
         for name in ("eps_abs", "eps_primal_inf", "eps_dual_inf"):
@@ -327,8 +330,14 @@ class ProxQPSolver:
                 raise SolverError(f"warm_start must be True, False or a QPResult; got {warm_start!r}")
         t0 = time.perf_counter()
         qp.solve()
-        elapsed = time.perf_counter() - t0
         self._solved_since_init = True
+        if (warm_start is not False and self.options.retry_cold
+                and _STATUS.get(self._info.status, "error") != "optimal"):
+            qp.settings.initial_guess = _COLD
+            qp.update()
+            qp.solve()
+            qp.settings.initial_guess = _WARM
+        elapsed = time.perf_counter() - t0
         if warm_start is not True:
             qp.settings.initial_guess = _WARM  # safe now: the workspace holds a factorization
         info = self._info
