@@ -15,7 +15,9 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
+import pinocchio as pin
 
+from shoulder_pin.errors import ShoulderPinError
 from shoulder_pin.fileio import write_text_atomic
 from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
@@ -23,7 +25,7 @@ from shoulder_pin.posture import Posture
 from shoulder_pin.solvers import ProxQPSolver, QPResult
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, StaticSolution, _solution, build_problem, solve_problem
 
-__all__ = ["TrajectoryResult", "solve_trajectory"]
+__all__ = ["TrajectoryResult", "solve_trajectory", "trajectory_rates"]
 
 
 @dataclass(frozen=True)
@@ -71,8 +73,34 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def trajectory_rates(model: Model, postures: Sequence[Posture], times: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Generalized velocities and accelerations (n, 11) of a timed trajectory by finite differences.
+
+    Differences are taken on the configuration manifold (``pin.difference``: ball rates are the child's
+    angular velocity in its own frame), central inside, one-sided at the ends; times [s] must increase.
+    """
+    t = np.asarray(times, dtype=float)
+    if t.shape != (len(postures),) or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ShoulderPinError(f"times: {len(postures)} increasing finite values [s] needed, got {times!r}")
+    if len(postures) < 3:
+        raise ShoulderPinError("a timed trajectory needs at least 3 postures for accelerations")
+    pm = model.pin_spherical
+    q = [p.q for p in postures]
+    n = len(q)
+    v = np.zeros((n, model.nv))
+    for i in range(n):
+        lo, hi = max(i - 1, 0), min(i + 1, n - 1)
+        v[i] = pin.difference(pm, q[lo], q[hi]) / (t[hi] - t[lo])
+    a = np.zeros_like(v)
+    for i in range(n):
+        lo, hi = max(i - 1, 0), min(i + 1, n - 1)
+        a[i] = (v[hi] - v[lo]) / (t[hi] - t[lo])
+    return v, a
+
+
 def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[Load] | Sequence[Sequence[Load]] = (),
                      *, labels: Sequence[dict[str, float]] | None = None, solver: str = "proxqp",
+                     times: Sequence[float] | None = None,
                      progress: Callable[[int], None] | None = None, **options: Any) -> TrajectoryResult:
     """Solve every posture of a trajectory, warm-starting each from the previous one.
 
@@ -81,6 +109,8 @@ def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[
         loads: loads applied at every pose, or one sequence of loads per pose.
         labels: one dict of numbers per pose for the table (default: ``{"index": i}``).
         solver: "proxqp" (warm-started) or any qpsolvers name.
+        times: sample times [s]; when given, inertial torques of the motion are added (RNEA with the
+            velocities and accelerations of :func:`trajectory_rates`); otherwise the motion is quasi-static.
         progress: called with the number of finished poses (e.g. a tqdm ``update``).
         **options: :class:`~shoulder_pin.statics.StaticsOptions` fields and ``gh_stability``.
     """
@@ -92,9 +122,11 @@ def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[
     sols: list[StaticSolution] = []
     fast: ProxQPSolver | None = None
     previous: QPResult | None = None
+    rates = trajectory_rates(model, postures, times) if times is not None else None
     for i, posture in enumerate(postures):
         pose_loads = loads[i] if per_pose else loads
-        problem = build_problem(model, posture, pose_loads, opts)  # type: ignore[arg-type]
+        vel, acc = (rates[0][i], rates[1][i]) if rates is not None else (None, None)
+        problem = build_problem(model, posture, pose_loads, opts, velocity=vel, acceleration=acc)  # type: ignore[arg-type]
         if solver == "proxqp" and opts.criterion not in ("stress1", "minmax"):
             qp = problem.qp
             if fast is None or (fast.n, fast.n_eq, fast.n_in) != (qp.n, qp.n_eq, qp.n_in):

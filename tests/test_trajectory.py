@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from shoulder_pin.loads import HandLoad
 from shoulder_pin.statics import solve
@@ -32,3 +33,22 @@ def test_per_pose_loads(model):
     postures = [model.rhythm_posture(60, 30)] * 2
     tr = solve_trajectory(model, postures, [[HandLoad(0.0)], [HandLoad(2.0)]])
     assert tr.solutions[1].gh_force_bw > tr.solutions[0].gh_force_bw
+
+
+def test_timed_trajectory_adds_inertia(model):
+    from shoulder_pin.trajectory import trajectory_rates
+
+    els = np.linspace(30.0, 90.0, 7)
+    postures = [model.rhythm_posture(e, 30) for e in els]
+    slow = solve_trajectory(model, postures, times=np.linspace(0, 60.0, 7))  # 1°/s: quasi-static
+    fast = solve_trajectory(model, postures, times=np.linspace(0, 0.3, 7))  # 200°/s
+    still = solve_trajectory(model, postures)
+    np.testing.assert_allclose(slow.solutions[3].activations, still.solutions[3].activations, atol=1e-4)
+    assert np.abs(fast.solutions[1].activations - still.solutions[1].activations).max() > 1e-3
+    # the finite-difference rates reproduce the humerothoracic elevation rate of 10°/s: the humerus's
+    # angular velocity in the thorax frame composes the three balls' rates (each in its child frame)
+    v, _ = trajectory_rates(model, postures, np.linspace(0, 6.0, 7))
+    p = postures[3]
+    R_c, R_s = p.sc, p.sc @ p.ac
+    omega = R_c @ v[3][0:3] + R_s @ v[3][3:6] + (R_s @ p.gh) @ v[3][6:9]
+    assert np.linalg.norm(omega) == pytest.approx(np.radians(10.0), rel=0.02)
