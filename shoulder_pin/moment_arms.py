@@ -86,21 +86,22 @@ def moment_arms_from_paths(model: Model, posture: Posture, paths: MusclePaths, *
     return arms if include_forearm else arms[:9]
 
 
-def moment_arms(model: Model, posture: Posture, *, include_forearm: bool = False) -> np.ndarray:
+def moment_arms(model: Model, posture: Posture, *, include_forearm: bool = False, mode: str = "opensim") -> np.ndarray:
     """Moment arms ``−∂L/∂v`` (9, m) [m]: rows SC x,y,z, AC x,y,z, GH x,y,z in the child body frames.
 
     With ``include_forearm=True`` two more rows: elbow flexion and pronation–supination (about the
-    source's joint axes).
+    source's joint axes). ``mode``: the path mode of :func:`shoulder_pin.paths.compute_paths`
+    ("shortest" for moment arms that equal −dL/dq exactly).
     """
-    return moment_arms_from_paths(model, posture, compute_paths(model, posture), include_forearm=include_forearm)
+    return moment_arms_from_paths(model, posture, compute_paths(model, posture, mode), include_forearm=include_forearm)
 
 
-def moment_arms_joint_angles(model: Model, posture: Posture) -> np.ndarray:
+def moment_arms_joint_angles(model: Model, posture: Posture, mode: str = "opensim") -> np.ndarray:
     """Moment arms (9, m) [m] with respect to the URDF's joint angles (SC Y–X–Z, AC Y–X–Z, GH Y–X–Y).
 
     ``r_θ = r_ω · ∂ω/∂θ̇`` per ball; undefined where the Y–X–Y angles are singular (GH elevation 0).
     """
-    arms = moment_arms(model, posture)
+    arms = moment_arms(model, posture, mode=mode)
     q = posture.q_revolute
     out = np.empty_like(arms)
     seqs = ("yxz", "yxz", "yxy")

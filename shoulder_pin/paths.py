@@ -7,14 +7,43 @@ choice of where a wrap goes follows OpenSim 4.6's ``GeometryPath::applyWrapObjec
 * wraps are applied in the order the muscle lists them; before applying one, its previous tangent
   points are removed; the candidate segments are the consecutive pairs of the current path, except the
   arc between two tangent points of one obstacle;
-* the first candidate that the obstacle *intersects* (a mandatory wrap) is taken; otherwise, among the
-  candidates that wrap, the one that lengthens the path least;
+* each candidate is wrapped and classified as the wrap object's ``wrapLine`` does (OpenSim's return
+  code, :data:`shoulder_pin.wrapping.MANDATORY` etc.): the first MANDATORY candidate is taken;
+  otherwise, among the WRAPPED candidates, the one that lengthens the path least. OpenSim's ellipsoid
+  is mandatory whenever it wraps; its sphere without a quadrant never is (always "wrapped"); its
+  cylinder is mandatory when the segment cuts it and, with a quadrant, an end point is on the active
+  side;
 * with two or more wraps the passes repeat (at most 8) until the length changes by less than 0.5 mm,
   and if in the first pass wrap 0 did not wrap while wrap 1 had a point inside its obstacle, the order
-  of the two is swapped.
+  of the two is swapped;
+* cylinders in a path with two or more wrap objects use OpenSim's iterated tangent points
+  (``wrap_cylinder(method="iterated")``), in a single-wrap path its non-iterated ones ("opensim").
 
-Tangent points belong to their obstacle's body (for moment arms). All wrap calls of one lock-step
-stage are batched per obstacle across muscles; the Python loop is over muscles' path bookkeeping only.
+**Stale tangent-point locations (OpenSim 4.6 behaviour, reproduced).** OpenSim reads a path point's
+ground location through ``Point::getLocationInGround``, whose cache stays valid for the whole position
+realisation. A tangent point gets a new location at every pass, but the path-length computations
+(``calcPathLengthChange`` of a "wrapped" candidate and ``calcPathLength`` after each pass) keep using
+the location it had the FIRST time they read it; only the wrap computations (which use the point's
+local location) and the arc lengths see the update. So with two wraps, the reported length is the
+straight segments between the first-pass tangent points plus the LAST pass's arcs, and
+``getCurrentPath`` reports those first-read locations. Ignoring this gave errors of up to 12 mm
+(Infraspinatus, TeresMajor); reproducing it gives OpenSim's lengths to ~1e-5 m. ``MusclePaths.points``
+holds the locations OpenSim reports (the ones its length is made of); ``MusclePaths.points_latest`` the
+last computed tangent points (where the arcs start and end).
+
+Moment arms: with stale points the length is not an envelope: for Infraspinatus_I/S and
+Subscapularis_M the envelope formula (on ``points`` or ``points_latest``) differs from ``-dL/dq`` of
+these lengths by up to ~10 mm at some postures. OpenSim has the same inconsistency: its
+``computeMomentArm`` (``GeometryPath::addInEquivalentForces``: directions between the stale ground
+locations, applied at the latest local locations) differs from finite differences of its own length
+by up to ~12 mm for Infraspinatus_I; the envelope formula on ``points`` is within ~0.1 mm of it at most
+postures, ~1-2 mm at some.
+
+Tangent points belong to their obstacle's body (for moment arms). Each muscle runs OpenSim's loop on
+its own; the wraps of all muscles that next need the same obstacle type (sphere / cylinder /
+ellipsoid, same quadrant and method) are computed in one vectorised call with per-row dimensions,
+choosing at each round the type most muscles wait for (about 10 calls per posture). The Python loop
+is over the muscles' path bookkeeping only.
 """
 
 from __future__ import annotations
@@ -24,33 +53,66 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shoulder_pin.errors import WrappingError
-from shoulder_pin.model import BODIES, FixedPoint, Model, MovingPoint, Obstacle
+from shoulder_pin.model import BODIES, FixedPoint, Model, MovingPoint
 from shoulder_pin.posture import Posture, forward_kinematics, opensim_gh_coordinates
-from shoulder_pin.wrapping import WrapBatch, wrap_cylinder, wrap_ellipsoid, wrap_sphere
+from shoulder_pin.wrap_ellipsoid import ellipsoid_core
+from shoulder_pin.wrapping import (INSIDE, MANDATORY, NO_WRAP, WRAPPED, _cylinder_core, _parse_quadrant,
+                                   _sphere_core)
 
-__all__ = ["MusclePaths", "PathPlan", "compute_paths", "muscle_lengths", "path_plan"]
+__all__ = ["PATH_MODES", "MusclePaths", "PathPlan", "compute_paths", "muscle_lengths", "path_plan"]
 
 _MAX_PASSES = 8
 _PASS_TOL = 0.0005  # OpenSim's convergence tolerance on the path length between passes [m]
-_NO_WRAP, _WRAPPED, _MANDATORY, _INSIDE = 0, 1, 2, 3
+#: "shortest" mode alternates the wraps of a two-wrap path to convergence, so the path is the joint shortest
+_SHORTEST_PASS_TOL, _SHORTEST_MAX_PASSES = 1e-12, 200
+_KINDS = ("sphere", "cylinder", "ellipsoid")
 
 
 @dataclass(frozen=True)
 class PathPlan:
-    """Per-model arrays that do not change with posture (built once, cached on the model)."""
+    """Per-model arrays that do not change with posture (built once, cached on the model).
+
+    Node ids: path point ``k`` (all muscles' points in one list) is node ``k``; the tangent point
+    ``side`` (0, 1) of wrap slot ``g`` (all muscles' wraps in one list) is node ``P + 2 g + side``.
+    """
 
     point_body: np.ndarray  # (P,) body index (into BODIES) of every path point, all muscles
     point_local: np.ndarray  # (P, 3) location in its body [m] (moving points: 0, filled per posture)
     moving: tuple[tuple[int, MovingPoint], ...]  # (global point index, definition)
     muscle_points: tuple[tuple[int, ...], ...]  # global point indices of each muscle, in order
     muscle_wraps: tuple[tuple[str, ...], ...]  # obstacle names of each muscle, in order
-    wrap_methods: tuple[tuple[str, ...], ...]
+    wrap_methods: tuple[tuple[str, ...], ...]  # method per wrap (cylinders: "iterated" / "opensim")
     obstacle_body: dict[str, int]
+    # --- derived arrays (posture independent) used by compute_paths
+    slot_offset: np.ndarray = field(repr=False, default=None)  # (m+1,) first wrap slot of each muscle
+    slot_group: np.ndarray = field(repr=False, default=None)  # (G,) index into `groups`
+    slot_obstacle: np.ndarray = field(repr=False, default=None)  # (G,) index into `obstacle_names`
+    slot_active: tuple = field(repr=False, default=())  # (G,) obstacle active
+    slot_dims: np.ndarray = field(repr=False, default=None)  # (G, 3): radius, length | radii
+    groups: tuple = field(repr=False, default=())  # (kind, axis, sign, method)
+    obstacle_names: tuple = field(repr=False, default=())
+    obstacle_body_idx: np.ndarray = field(repr=False, default=None)  # (O,)
+    obstacle_rotation: np.ndarray = field(repr=False, default=None)  # (O, 3, 3) in its body
+    obstacle_translation: np.ndarray = field(repr=False, default=None)  # (O, 3) in its body
+    node_body: np.ndarray = field(repr=False, default=None)  # (P + 2G,) body index of every node
+    moving_index: np.ndarray = field(repr=False, default=None)  # (K,) point index of moving points
+    moving_lin: np.ndarray = field(repr=False, default=None)  # (4, K, 3): x0, y0, slope, scale
+    moving_error: str = ""  # a moving point compute_paths cannot evaluate (raised per call)
 
 
-def path_plan(model: Model) -> PathPlan:
-    """The model's :class:`PathPlan` (cached)."""
-    cached = getattr(model, "_path_plan", None)
+def path_plan(model: Model, multi_wrap_cylinder: str = "iterated", ellipsoid_method: str | None = None) -> PathPlan:
+    """The model's :class:`PathPlan` (cached).
+
+    ``multi_wrap_cylinder``: cylinder method on paths with two or more wrap objects ("iterated" is
+    OpenSim's; "geodesic" its limit). ``ellipsoid_method``: override of the source's per-muscle ellipsoid
+    method ("hybrid"/"midpoint"), e.g. "geodesic"; None keeps the source's.
+    """
+    plans = model.__dict__.get("_path_plans")
+    if plans is None:
+        plans = {}
+        object.__setattr__(model, "_path_plans", plans)
+    key = (multi_wrap_cylinder, ellipsoid_method)
+    cached = plans.get(key)
     if cached is not None:
         return cached
     body_idx = {b: i for i, b in enumerate(BODIES)}
@@ -70,14 +132,72 @@ def path_plan(model: Model) -> PathPlan:
         for w in m.wraps:
             if w.obstacle not in model.obstacles:
                 raise WrappingError(f"muscle {m.name}: unknown obstacle {w.obstacle}")
+    obstacle_names = tuple(model.obstacles)
+    ob_index = {n: i for i, n in enumerate(obstacle_names)}
+    muscle_wraps = tuple(tuple(w.obstacle for w in m.wraps) for m in model.muscles)
+    # cylinders: OpenSim iterates the tangent points only on paths with two or more wrap objects
+    def method(m, w) -> str:
+        kind = model.obstacles[w.obstacle].kind
+        if kind == "cylinder":
+            if multi_wrap_cylinder == "geodesic":
+                return "geodesic"
+            return multi_wrap_cylinder if len(m.wraps) > 1 else "opensim"
+        if kind == "ellipsoid" and ellipsoid_method is not None:
+            return ellipsoid_method
+        return w.method
+
+    wrap_methods = tuple(tuple(method(m, w) for w in m.wraps) for m in model.muscles)
+    groups: list[tuple] = []
+    slot_group, slot_obstacle, slot_active, slot_dims = [], [], [], []
+    for names, methods in zip(muscle_wraps, wrap_methods):
+        for name, method in zip(names, methods):
+            ob = model.obstacles[name]
+            if ob.kind not in _KINDS:
+                raise WrappingError(f"obstacle {name}: unknown kind {ob.kind!r}")
+            axis, sign = _parse_quadrant(ob.quadrant)
+            key = (ob.kind, axis, sign, method)
+            if key not in groups:
+                groups.append(key)
+            slot_group.append(groups.index(key))
+            slot_obstacle.append(ob_index[name])
+            slot_active.append(bool(ob.active))
+            slot_dims.append(np.asarray(ob.radii, float) if ob.kind == "ellipsoid"
+                             else np.array([ob.radius, ob.length, 0.0]))
+    n_slots = len(slot_group)
+    slot_offset = np.cumsum([0] + [len(w) for w in muscle_wraps])
+    obstacle_body = {n: body_idx[o.body] for n, o in model.obstacles.items()}
+    slot_body = np.array([obstacle_body[obstacle_names[o]] for o in slot_obstacle], dtype=int)
+    node_body = np.concatenate([np.array(bodies, dtype=int), np.repeat(slot_body, 2)])
+    # moving points: OpenSim SimmSplines with two knots are straight lines (linear extrapolation)
+    moving_error = ""
+    lin = np.zeros((4, len(moving), 3))
+    for i, (_k, mp) in enumerate(moving):
+        if mp.coordinate != "shoulder_elv":
+            moving_error = moving_error or (f"moving point {mp.name} depends on {mp.coordinate}; "
+                                            "only shoulder_elv is supported")
+        if any(len(x) > 2 for x in mp.knots_x):
+            moving_error = moving_error or (f"moving point {mp.name}: splines with more than 2 knots are "
+                                            "not supported yet")
+            continue
+        for ax in range(3):
+            x, y = mp.knots_x[ax], mp.knots_y[ax]
+            lin[0, i, ax], lin[1, i, ax] = x[0], y[0]
+            lin[2, i, ax] = (y[1] - y[0]) / (x[1] - x[0])
+            lin[3, i, ax] = mp.scale[ax]
     plan = PathPlan(
         point_body=np.array(bodies), point_local=np.array(local), moving=tuple(moving),
-        muscle_points=tuple(per_muscle),
-        muscle_wraps=tuple(tuple(w.obstacle for w in m.wraps) for m in model.muscles),
-        wrap_methods=tuple(tuple(w.method for w in m.wraps) for m in model.muscles),
-        obstacle_body={n: body_idx[o.body] for n, o in model.obstacles.items()},
+        muscle_points=tuple(per_muscle), muscle_wraps=muscle_wraps, wrap_methods=wrap_methods,
+        obstacle_body=obstacle_body,
+        slot_offset=slot_offset, slot_group=np.array(slot_group, dtype=int),
+        slot_obstacle=np.array(slot_obstacle, dtype=int), slot_active=tuple(slot_active),
+        slot_dims=np.array(slot_dims).reshape(n_slots, 3), groups=tuple(groups), obstacle_names=obstacle_names,
+        obstacle_body_idx=np.array([obstacle_body[n] for n in obstacle_names], dtype=int),
+        obstacle_rotation=np.array([model.obstacles[n].rotation for n in obstacle_names]).reshape(-1, 3, 3),
+        obstacle_translation=np.array([model.obstacles[n].translation for n in obstacle_names]).reshape(-1, 3),
+        node_body=node_body, moving_index=np.array([k for k, _ in moving], dtype=int), moving_lin=lin,
+        moving_error=moving_error,
     )
-    object.__setattr__(model, "_path_plan", plan)
+    plans[key] = plan
     return plan
 
 
@@ -86,14 +206,20 @@ class MusclePaths:
     """Paths of all muscles at one posture (thorax frame, metres).
 
     Attributes:
-        lengths: (m,) muscle–tendon path lengths [m].
-        points: per muscle, (k, 3) ordered path points incl. tangent points.
+        lengths: (m,) muscle–tendon path lengths [m] (OpenSim's: the straight segments between
+            ``points`` plus the ``arcs``).
+        points: per muscle, (k, 3) ordered path points incl. tangent points, at the locations OpenSim
+            reports and builds its length from (see the module docstring on stale tangent points).
         bodies: per muscle, (k,) body index (into ``BODIES``) each point moves with.
         arcs: per muscle, (k−1,) arc length [m] of segment i→i+1 where it runs on an obstacle, else 0.
         is_arc: per muscle, (k−1,) bool.
         moving_rate: per muscle, (k, 3) ∂point/∂shoulder_elv [m/rad] (non-zero for moving points).
         wrapped: per muscle, the obstacle names it touches at this posture.
         dq_domega_gh: (3, 3) rates of the source's GH coordinates per GH angular velocity (humerus frame).
+        points_latest: per muscle, (k, 3) like ``points`` but with the tangent points where the last
+            pass put them (the ends of the arcs). Equal to ``points`` for muscles with one wrap object.
+
+    The per-muscle arrays are read-only views into shared arrays.
     """
 
     lengths: np.ndarray
@@ -107,201 +233,292 @@ class MusclePaths:
     dq_domega_gh: np.ndarray
     body_rotations: np.ndarray = field(repr=False)  # (7, 3, 3)
     body_origins: np.ndarray = field(repr=False)  # (7, 3)
+    points_latest: tuple[np.ndarray, ...] = field(repr=False, default=())
 
 
 def _body_frames(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
     data = forward_kinematics(model, posture)
+    ids = getattr(model, "_path_frame_ids", None)
+    if ids is None:
+        ids = [model.frame_ids[b] for b in BODIES]
+        object.__setattr__(model, "_path_frame_ids", ids)
     R = np.empty((len(BODIES), 3, 3))
     t = np.empty((len(BODIES), 3))
-    for i, b in enumerate(BODIES):
-        M = data.oMf[model.frame_ids[b]]
+    for i, fid in enumerate(ids):
+        M = data.oMf[fid]
         R[i], t[i] = M.rotation, M.translation
     return R, t
 
 
-def _obstacle_frame(ob: Obstacle, R: np.ndarray, t: np.ndarray, body: int) -> tuple[np.ndarray, np.ndarray]:
-    return R[body] @ ob.rotation, t[body] + R[body] @ ob.translation
+def _wrap_rows(key: tuple, P: np.ndarray, S: np.ndarray, dims: np.ndarray) -> dict:
+    """Wrap rows ``P -> S`` (obstacle frames) of one group ``(kind, axis, sign, method)``."""
+    kind, axis, sign, method = key
+    if kind == "sphere":
+        return _sphere_core(P, S, dims[:, 0], axis, sign, "straight")
+    if kind == "cylinder":
+        return _cylinder_core(P, S, dims[:, 0], dims[:, 1], axis, sign, "straight", method)
+    return ellipsoid_core(P, S, dims, axis, sign, method, "straight")
 
 
-def _classify(ob: Obstacle, p: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(inside, intersects): an end point inside the obstacle; the straight segment cuts it (local frame)."""
-    if ob.kind == "sphere":
-        scale = np.full(3, ob.radius)
-    elif ob.kind == "ellipsoid":
-        scale = ob.radii
-    else:
-        scale = np.array([ob.radius, ob.radius, np.inf])
-    u, v = p / scale, s / scale
-    if ob.kind == "cylinder":
-        u[:, 2] = v[:, 2] = 0.0
-        half = 0.5 * ob.length
-        inside = ((np.sum(u * u, 1) < 1) & (np.abs(p[:, 2]) <= half)) | ((np.sum(v * v, 1) < 1) & (np.abs(s[:, 2]) <= half))
-    else:
-        inside = (np.sum(u * u, 1) < 1) | (np.sum(v * v, 1) < 1)
-    d = v - u
-    dd = np.maximum(np.sum(d * d, 1), 1e-300)
-    tau = np.clip(-np.sum(u * d, 1) / dd, 0.0, 1.0)
-    closest = u + tau[:, None] * d
-    hit = np.sum(closest * closest, 1) < 1.0
-    if ob.kind == "cylinder":
-        zc = p[:, 2] + tau * (s[:, 2] - p[:, 2])
-        hit &= np.abs(zc) <= 0.5 * ob.length
-    return inside, hit & ~inside
+def _norms(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.add.reduce(v * v, axis=1))
 
 
-def _wrap(ob: Obstacle, p: np.ndarray, s: np.ndarray, methods: list[str]) -> WrapBatch:
-    if ob.kind == "sphere":
-        return wrap_sphere(p, s, ob.radius, ob.quadrant)
-    if ob.kind == "cylinder":
-        return wrap_cylinder(p, s, ob.radius, ob.length, ob.quadrant)
-    if len(set(methods)) <= 1:
-        return wrap_ellipsoid(p, s, ob.radii, ob.quadrant, methods[0] if methods else "hybrid")
-    parts = {m: np.array([i for i, x in enumerate(methods) if x == m]) for m in set(methods)}
-    wrapped, t1, t2, arc = np.zeros(len(p), bool), p.copy(), s.copy(), np.zeros(len(p))
-    for m, idx in parts.items():
-        b = wrap_ellipsoid(p[idx], s[idx], ob.radii, ob.quadrant, m)
-        wrapped[idx], t1[idx], t2[idx], arc[idx] = b.wrapped, b.t1, b.t2, b.arc_length
-    return WrapBatch(wrapped, t1, t2, arc)
+def _path_lengths(node_lists: list[list[int]], seen: np.ndarray, arc: np.ndarray, is_seen: list[bool],
+                  fresh: np.ndarray, n_pts: int) -> list[float]:
+    """OpenSim's ``calcPathLength`` of each path: marks every node as read (``seen``) first."""
+    if not node_lists:
+        return []
+    flat = [x for nodes in node_lists for x in nodes]
+    new = [x for x in flat if not is_seen[x]]
+    if new:
+        seen[new] = fresh[new]
+        for x in new:
+            is_seen[x] = True
+    nodes = np.array(flat)
+    pos = seen[nodes]
+    seg = _norms(pos[1:] - pos[:-1])
+    wrap = nodes >= n_pts
+    slot = (nodes - n_pts) >> 1
+    on_arc = wrap[:-1] & wrap[1:] & (slot[:-1] == slot[1:])
+    seg = np.where(on_arc, arc[np.where(on_arc, slot[1:], 0)], seg)
+    ends = np.cumsum([len(n) for n in node_lists])
+    starts = np.concatenate([[0], ends[:-1]])
+    # segments starts[k] .. ends[k] - 2 belong to path k (the one at ends[k] - 1 crosses to the next)
+    return [float(np.sum(seg[s:e - 1])) for s, e in zip(starts.tolist(), ends.tolist())]
 
 
-def compute_paths(model: Model, posture: Posture) -> MusclePaths:
-    """All muscle paths at ``posture`` (see the module docstring for the wrapping rules)."""
-    plan = path_plan(model)
+#: path modes of :func:`compute_paths`
+PATH_MODES = ("opensim", "shortest")
+
+
+def compute_paths(model: Model, posture: Posture, mode: str = "opensim") -> MusclePaths:
+    """All muscle paths at ``posture`` (see the module docstring for the wrapping rules).
+
+    ``mode="opensim"`` (default) reproduces OpenSim 4.6's lengths (to 0.01 mm): its ellipsoid
+    algorithm, its cylinder iterates and its cached first-pass tangent points in two-wrap paths. Those
+    lengths are not shortest paths, so the analytic moment arms (the envelope formula, as OpenSim's own
+    ``computeMomentArm``) differ from −dL/dq for ellipsoid-wrapped and two-wrap muscles (by up to a few
+    mm). ``mode="shortest"`` makes every wrap an exact geodesic with fresh tangent points: moment arms
+    then equal −dL/dq exactly, and lengths differ from OpenSim's (by up to ~1 cm on large wraps); slower.
+    """
+    if mode == "opensim":
+        return _compute_paths(model, posture)
+    if mode == "shortest":
+        return _compute_paths(model, posture, stale_points=False, multi_wrap_cylinder="geodesic",
+                              ellipsoid_method="geodesic", pass_tol=_SHORTEST_PASS_TOL, max_passes=_SHORTEST_MAX_PASSES)
+    raise WrappingError(f"unknown path mode {mode!r}; valid modes are: {', '.join(PATH_MODES)}")
+
+
+def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
+                   multi_wrap_cylinder: str = "iterated", ellipsoid_method: str | None = None,
+                   pass_tol: float = _PASS_TOL, max_passes: int = _MAX_PASSES) -> MusclePaths:
+    """:func:`compute_paths` with OpenSim's two multi-wrap behaviours as switches (for experiments).
+
+    ``stale_points=False`` uses every tangent point's latest location in the lengths (no cached
+    first-read locations); with ``multi_wrap_cylinder="geodesic"`` too, paths with two or more wrap
+    objects are made of exact geodesic pieces whose lengths have the envelope property, but they
+    differ from OpenSim's (by up to ~12 mm for Infraspinatus_I on the reference postures).
+    """
+    plan = path_plan(model, multi_wrap_cylinder, ellipsoid_method)
     R, t = _body_frames(model, posture)
     q_gh, dq_dw = opensim_gh_coordinates(model, posture)
+    if plan.moving_error:
+        raise WrappingError(plan.moving_error)
+    pb = plan.point_body
     local = plan.point_local.copy()
     rate_local = np.zeros_like(local)
-    for k, mp in plan.moving:
-        q = q_gh[1]  # every moving point of the source depends on shoulder_elv
-        if mp.coordinate != "shoulder_elv":
-            raise WrappingError(f"moving point {mp.name} depends on {mp.coordinate}; only shoulder_elv is supported")
-        for ax in range(3):
-            x, y = mp.knots_x[ax], mp.knots_y[ax]
-            i = int(np.clip(np.searchsorted(x, q) - 1, 0, len(x) - 2))  # linear between knots, extrapolated
-            slope = (y[i + 1] - y[i]) / (x[i + 1] - x[i])
-            local[k, ax] = mp.scale[ax] * (y[i] + slope * (q - x[i]))
-            rate_local[k, ax] = mp.scale[ax] * slope
-        if any(len(x) > 2 for x in mp.knots_x):
-            raise WrappingError(f"moving point {mp.name}: splines with more than 2 knots are not supported yet")
-    pb = plan.point_body
-    world = t[pb] + np.einsum("nij,nj->ni", R[pb], local)
-    world_rate = np.einsum("nij,nj->ni", R[pb], rate_local)
+    if len(plan.moving_index):
+        x0, y0, slope, scale = plan.moving_lin  # every moving point of the source depends on shoulder_elv
+        local[plan.moving_index] = scale * (y0 + slope * (q_gh[1] - x0))
+        rate_local[plan.moving_index] = scale * slope
+    Rp = R[pb]
+    world = t[pb] + np.einsum("nij,nj->ni", Rp, local)
+    world_rate = np.einsum("nij,nj->ni", Rp, rate_local)
+    if not np.isfinite(world).all():
+        raise WrappingError("path points are not finite at this posture")
 
     n_mus = len(plan.muscle_points)
-    # each muscle's current path: list of nodes; a node is ("p", point index) or ("w", wrap slot, 0|1)
-    paths: list[list[tuple]] = [[("p", k) for k in pts] for pts in plan.muscle_points]
-    tangent: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, float]] = {}
-    order = [list(range(len(w))) for w in plan.muscle_wraps]
-    active = [i for i in range(n_mus) if plan.muscle_wraps[i]]
-    last_len = np.full(n_mus, np.inf)
+    n_pts = len(pb)
+    woff = plan.slot_offset.tolist()
+    n_slots = woff[-1]
+    # obstacle frames in the thorax: x_thorax = to + Ro x_obstacle
+    ob_body = plan.obstacle_body_idx
+    Ro = np.einsum("oij,ojk->oik", R[ob_body], plan.obstacle_rotation)
+    to = t[ob_body] + np.einsum("oij,oj->oi", R[ob_body], plan.obstacle_translation)
+    slot_ob = plan.slot_obstacle
+    slot_group = plan.slot_group
+    slot_active = plan.slot_active
+    n_wraps = [len(w) for w in plan.muscle_wraps]
 
-    def node_pos(m: int, node: tuple) -> np.ndarray:
-        if node[0] == "p":
-            return world[node[1]]
-        w = tangent[(m, node[1])]
-        return w[node[2]]
+    # Node locations: `fresh` = latest location; `seen` = the location OpenSim's length computations
+    # use (the first one they read, see the module docstring); is_seen: read at least once.
+    fresh = np.zeros((n_pts + 2 * n_slots, 3))
+    fresh[:n_pts] = world
+    seen = fresh.copy() if stale_points else fresh  # without stale points both are the same array
+    is_seen = [True] * n_pts + [not stale_points] * (2 * n_slots)
+    arc = np.zeros(n_slots)
+    paths: list[list[int]] = [list(pts) for pts in plan.muscle_points]
 
-    def path_len(m: int) -> float:
-        nodes, total = paths[m], 0.0
-        for a, b in zip(nodes[:-1], nodes[1:]):
-            if a[0] == "w" and b[0] == "w" and a[1] == b[1]:
-                total += tangent[(m, a[1])][2]
-            else:
-                total += float(np.linalg.norm(node_pos(m, b) - node_pos(m, a)))
-        return total
+    def see(x: int) -> None:
+        if not is_seen[x]:
+            seen[x] = fresh[x]
+            is_seen[x] = True
 
-    max_slots = max((len(w) for w in plan.muscle_wraps), default=0)
-    for kk in range(_MAX_PASSES):
-        if not active:
-            break
-        results = {m: [_NO_WRAP] * len(plan.muscle_wraps[m]) for m in active}
-        for i in range(max_slots):
-            requests: dict[str, list[tuple[int, int, int, np.ndarray, np.ndarray, str]]] = {}
-            for m in active:
-                if i >= len(order[m]):
-                    continue
-                slot = order[m][i]
-                paths[m] = [n for n in paths[m] if not (n[0] == "w" and n[1] == slot)]
-                tangent.pop((m, slot), None)
-                name = plan.muscle_wraps[m][slot]
-                if not model.obstacles[name].active:
-                    continue
-                nodes = paths[m]
-                for j in range(len(nodes) - 1):
-                    a, b = nodes[j], nodes[j + 1]
-                    if a[0] == "w" and b[0] == "w" and a[1] == b[1]:
-                        continue
-                    requests.setdefault(name, []).append((m, slot, j, node_pos(m, a), node_pos(m, b),
-                                                          plan.wrap_methods[m][slot]))
-            chosen: dict[int, tuple[int, int, tuple]] = {}
-            for name, reqs in requests.items():
-                ob = model.obstacles[name]
-                Ro, to = _obstacle_frame(ob, R, t, plan.obstacle_body[name])
-                P = (np.array([r[3] for r in reqs]) - to) @ Ro
-                S = (np.array([r[4] for r in reqs]) - to) @ Ro
-                batch = _wrap(ob, P, S, [r[5] for r in reqs])
-                inside, hit = _classify(ob, P, S)
-                t1w, t2w = to + batch.t1 @ Ro.T, to + batch.t2 @ Ro.T
-                straight = np.linalg.norm(S - P, axis=1)
-                change = batch.total_length(P, S) - straight
-                best: dict[int, tuple[float, int]] = {}
-                for r_i, (m, slot, j, *_rest) in enumerate(reqs):
-                    if m in chosen and chosen[m][0] == _MANDATORY:
-                        continue
-                    if inside[r_i]:
-                        code = _INSIDE
-                    elif batch.wrapped[r_i]:
-                        code = _MANDATORY if hit[r_i] else _WRAPPED
-                    else:
-                        code = _NO_WRAP
-                    results[m][i] = code
-                    payload = (slot, j, (t1w[r_i], t2w[r_i], float(batch.arc_length[r_i])))
-                    if code == _MANDATORY:
-                        chosen[m] = (_MANDATORY, 0, payload)
-                    elif code == _WRAPPED and change[r_i] < best.get(m, (np.inf, -1))[0]:
-                        best[m] = (change[r_i], r_i)
-                        chosen[m] = (_WRAPPED, 0, payload)
-            for m, (_code, _z, (slot, j, tp)) in chosen.items():
-                tangent[(m, slot)] = tp
-                paths[m][j + 1:j + 1] = [("w", slot, 0), ("w", slot, 1)]
-        still = []
-        for m in active:
-            length = path_len(m)
-            converged = len(plan.muscle_wraps[m]) < 2 or abs(length - last_len[m]) < _PASS_TOL
+    # Every muscle runs OpenSim's loop on its own: passes kk = 0..7, in each pass its wraps in `order`.
+    # Muscles are independent, so their steps need not be in lock-step: at each round the group
+    # (obstacle type, quadrant, method) that most waiting muscles need next is wrapped for all of them
+    # in one call, which takes fewer calls than advancing every muscle by one wrap per round.
+    order = [list(range(k)) for k in n_wraps]
+    results = [[NO_WRAP] * k for k in n_wraps]
+    kk = [0] * n_mus  # current pass of each muscle
+    pos = [0] * n_mus  # position in `order` of the next wrap
+    last_len = [np.inf] * n_mus
+    waiting = [m for m in range(n_mus) if n_wraps[m]]
+
+    def end_of_pass(done: list[int]) -> None:
+        """OpenSim's calcPathLength, convergence test and order swap for muscles that ended a pass."""
+        multi = [m for m in done if n_wraps[m] > 1]  # single-wrap paths: one pass, nothing to test
+        for m, length in zip(multi, _path_lengths([paths[m] for m in multi], seen, arc, is_seen, fresh, n_pts)):
+            converged = abs(length - last_len[m]) < pass_tol
             last_len[m] = length
-            if kk == 0 and len(order[m]) > 1 and results[m][0] == _NO_WRAP and results[m][1] == _INSIDE:
+            if (not converged and kk[m] == 0 and results[m][0] == NO_WRAP and results[m][1] == INSIDE):
                 order[m][0], order[m][1] = order[m][1], order[m][0]
-                slot0 = 0
-                paths[m] = [n for n in paths[m] if not (n[0] == "w" and n[1] == slot0)]
-                tangent.pop((m, slot0), None)
-                converged = False
-            if not converged:
-                still.append(m)
-        active = still
+                nodes = paths[m]
+                w1 = n_pts + 2 * woff[m]  # wrap 0 (as listed) leaves the path
+                if w1 in nodes:
+                    j = nodes.index(w1)
+                    del nodes[j:j + 2]
+            if not converged and kk[m] + 1 < max_passes:
+                kk[m] += 1
+                pos[m] = 0
+                results[m] = [NO_WRAP] * n_wraps[m]
+                waiting.append(m)
 
-    lengths = np.empty(n_mus)
-    pts_out, bodies_out, arcs_out, isarc_out, rate_out, wrapped_out = [], [], [], [], [], []
-    for m in range(n_mus):
-        nodes = paths[m]
-        pos = np.array([node_pos(m, n) for n in nodes])
-        bod = np.array([plan.point_body[n[1]] if n[0] == "p" else plan.obstacle_body[plan.muscle_wraps[m][n[1]]]
-                        for n in nodes])
-        rate = np.array([world_rate[n[1]] if n[0] == "p" else np.zeros(3) for n in nodes])
-        is_arc = np.array([a[0] == "w" and b[0] == "w" and a[1] == b[1] for a, b in zip(nodes[:-1], nodes[1:])])
-        arcs = np.array([tangent[(m, a[1])][2] if ia else 0.0 for a, ia in zip(nodes[:-1], is_arc)])
-        seg = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-        lengths[m] = float(np.sum(np.where(is_arc, arcs, seg)))
-        pts_out.append(pos)
-        bodies_out.append(bod)
-        arcs_out.append(arcs)
-        isarc_out.append(is_arc)
-        rate_out.append(rate)
-        wrapped_out.append(tuple(sorted({plan.muscle_wraps[m][n[1]] for n in nodes if n[0] == "w"})))
+    while waiting:
+        # skip wraps over inactive obstacles (OpenSim: result noWrap, the old tangent points removed)
+        done = []
+        for m in list(waiting):
+            while pos[m] < n_wraps[m] and not slot_active[woff[m] + order[m][pos[m]]]:
+                g = woff[m] + order[m][pos[m]]
+                w1 = n_pts + 2 * g
+                if w1 in paths[m]:
+                    j = paths[m].index(w1)
+                    del paths[m][j:j + 2]
+                pos[m] += 1
+            if pos[m] == n_wraps[m]:
+                waiting.remove(m)
+                done.append(m)
+        if done:
+            end_of_pass(done)
+            continue
+        need = [slot_group[woff[m] + order[m][pos[m]]] for m in waiting]
+        group = max(set(need), key=lambda k: (need.count(k), -k))
+        now = [m for m, k in zip(waiting, need) if k == group]
+        req_g, req_j, req_a, req_b, stage = [], [], [], [], []
+        for m in now:
+            g = woff[m] + order[m][pos[m]]
+            w1 = n_pts + 2 * g
+            nodes = paths[m]
+            if w1 in nodes:
+                j = nodes.index(w1)
+                del nodes[j:j + 2]
+            lo = len(req_g)
+            prev = nodes[0]
+            for j in range(1, len(nodes)):
+                b = nodes[j]
+                # not the arc between the two tangent points of one wrap
+                if prev < n_pts or b < n_pts or (prev - n_pts) >> 1 != (b - n_pts) >> 1:
+                    req_g.append(g)
+                    req_j.append(j - 1)
+                    req_a.append(prev)
+                    req_b.append(b)
+                prev = b
+            stage.append((m, g, lo, len(req_g)))
+        rg = np.array(req_g)
+        ra, rb = np.array(req_a), np.array(req_b)
+        ob = slot_ob[rg]
+        Rq, tq = Ro[ob], to[ob]
+        Pw, Sw = fresh[ra], fresh[rb]
+        P = np.einsum("nji,nj->ni", Rq, Pw - tq)
+        S = np.einsum("nji,nj->ni", Rq, Sw - tq)
+        res = _wrap_rows(plan.groups[group], P, S, plan.slot_dims[rg])
+        arcs_r = res["arc"]
+        t1w = tq + np.einsum("nij,nj->ni", Rq, res["t1"])
+        t2w = tq + np.einsum("nij,nj->ni", Rq, res["t2"])
+        # length change as OpenSim's calcPathLengthChange sees it (end points at their `seen` locations)
+        sa = np.array([is_seen[x] for x in req_a])
+        sb = np.array([is_seen[x] for x in req_b])
+        A = np.where(sa[:, None], seen[ra], Pw)
+        B = np.where(sb[:, None], seen[rb], Sw)
+        change = (_norms(A - t1w) + arcs_r + _norms(t2w - B) - _norms(A - B)).tolist()
+        codes = res["code"].tolist()
+        done = []
+        for m, g, lo, hi in stage:
+            best, min_change, code = -1, np.inf, NO_WRAP
+            for r_i in range(lo, hi):
+                code = codes[r_i]
+                if code == MANDATORY:
+                    best = r_i
+                    break
+                if code == WRAPPED:
+                    see(req_a[r_i])
+                    see(req_b[r_i])
+                    if change[r_i] < min_change:
+                        best, min_change = r_i, change[r_i]
+            results[m][pos[m]] = code
+            if best >= 0:
+                w1 = n_pts + 2 * g
+                fresh[w1], fresh[w1 + 1], arc[g] = t1w[best], t2w[best], arcs_r[best]
+                j = req_j[best]
+                paths[m][j + 1:j + 1] = [w1, w1 + 1]
+            pos[m] += 1
+            if pos[m] == n_wraps[m]:
+                waiting.remove(m)
+                done.append(m)
+        if done:
+            end_of_pass(done)
+
+    # ---- outputs, vectorised over all muscles
+    counts = [len(p) for p in paths]
+    nodes = np.fromiter((x for p in paths for x in p), dtype=np.int64, count=sum(counts))
+    for x in nodes[nodes >= n_pts].tolist():
+        see(x)
+    ends = np.cumsum(counts)
+    pos, pos_latest = seen[nodes], fresh[nodes]
+    is_wrap = nodes >= n_pts
+    slot = np.where(is_wrap, (nodes - n_pts) >> 1, -1)
+    bod = plan.node_body[nodes]
+    rate = np.zeros((len(nodes), 3))
+    rate[~is_wrap] = world_rate[nodes[~is_wrap]]
+    seg_all = _norms(pos[1:] - pos[:-1])
+    arc_seg = is_wrap[:-1] & is_wrap[1:] & (slot[:-1] == slot[1:])
+    keep = np.ones(len(nodes) - 1, bool)
+    keep[ends[:-1] - 1] = False  # segments across two muscles
+    is_arc = arc_seg[keep]
+    arcs = np.where(is_arc, arc[np.maximum(slot[1:], 0)][keep] if n_slots else 0.0, 0.0)
+    seg = np.where(is_arc, arcs, seg_all[keep])
+    seg_ends = ends - np.arange(1, n_mus + 1)
+    lengths = np.add.reduceat(seg, np.concatenate([[0], seg_ends[:-1]])) if len(seg) else np.zeros(n_mus)
+    lengths = np.where(np.array(counts) > 1, lengths, 0.0)
     if not np.all(np.isfinite(lengths)):
         bad = [model.muscle_names[i] for i in np.flatnonzero(~np.isfinite(lengths))]
         raise WrappingError(f"path length is not finite for {bad} at this posture")
-    return MusclePaths(lengths, tuple(pts_out), tuple(bodies_out), tuple(arcs_out), tuple(isarc_out),
-                       tuple(rate_out), tuple(wrapped_out), q_gh, dq_dw, R, t)
+
+    def split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
+        a.flags.writeable = False
+        bounds = [0, *cuts.tolist(), len(a)]
+        return tuple(a[s:e] for s, e in zip(bounds[:-1], bounds[1:]))
+
+    wrapped_out = []
+    for m, p in enumerate(paths):
+        names = plan.muscle_wraps[m]
+        wrapped_out.append(tuple(sorted({names[((x - n_pts) >> 1) - woff[m]] for x in p if x >= n_pts}))
+                           if names else ())
+    cuts, seg_cuts = ends[:-1], seg_ends[:-1]
+    return MusclePaths(lengths, split(pos, cuts), split(bod, cuts), split(arcs, seg_cuts), split(is_arc, seg_cuts),
+                       split(rate, cuts), tuple(wrapped_out), q_gh, dq_dw, R, t,
+                       points_latest=split(pos_latest, cuts))
 
 
 def muscle_lengths(model: Model, posture: Posture) -> np.ndarray:

@@ -11,6 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from shoulder_pin import hill as _hill
+from shoulder_pin import moment_arms as _moment_arms
+from shoulder_pin import paths as _paths
 from shoulder_pin import posture as _posture
 from shoulder_pin import rhythm as _rhythm
 from shoulder_pin.model import DEFAULT_BODY_MASS_KG, Model
@@ -63,6 +66,40 @@ class ShoulderModel(Model):
     def landmark(self, posture: Posture, name: str) -> np.ndarray:
         """Position of landmark ``name`` in the thorax frame [m]."""
         return _posture.landmark_position(self, posture, name)
+
+    # -- muscles ---------------------------------------------------------------------------------
+    def muscle_paths(self, posture: Posture, mode: str = "opensim") -> list[np.ndarray]:
+        """Each muscle's path polyline (k, 3) in the thorax frame [m], tangent points included."""
+        return [np.array(p) for p in _paths.compute_paths(self, posture, mode).points]
+
+    def muscle_lengths(self, posture: Posture, mode: str = "opensim") -> np.ndarray:
+        """Muscle–tendon lengths (n_muscles,) [m] in ``muscle_names`` order."""
+        return np.array(_paths.compute_paths(self, posture, mode).lengths)
+
+    def moment_arms(self, posture: Posture, *, isb: bool = False, include_forearm: bool = False,
+                    mode: str = "opensim") -> np.ndarray:
+        """Moment arms −∂L/∂v (9, n_muscles) [m]: rows SC x,y,z, AC x,y,z, GH x,y,z (child body frames).
+
+        ``isb=True``: with respect to the URDF's joint angles instead (SC, AC Y–X–Z; GH Y–X–Y) [m/rad].
+        """
+        if isb:
+            return _moment_arms.moment_arms_joint_angles(self, posture, mode)
+        return _moment_arms.moment_arms(self, posture, include_forearm=include_forearm, mode=mode)
+
+    def muscle_capacity(self, posture: Posture, passive: str = "equilibrium",
+                        mode: str = "opensim") -> tuple[np.ndarray, np.ndarray]:
+        """``(F_act, F_pas)`` [N] so that a muscle's force is ``a·F_act + F_pas`` (see :mod:`shoulder_pin.hill`)."""
+        return _hill.muscle_capacity(self, _paths.compute_paths(self, posture, mode).lengths, passive)
+
+    @property
+    def pcsa(self) -> np.ndarray:
+        """Physiological cross-sectional areas F0/σ [m²] (σ = 0.7 MPa)."""
+        return _hill.hill_parameters(self).pcsa
+
+    @property
+    def muscle_volume(self) -> np.ndarray:
+        """Muscle volumes PCSA · l_opt [m³]."""
+        return _hill.hill_parameters(self).volume
 
     def contact_residuals(self, posture: Posture) -> np.ndarray:
         """Signed distance [m] of TS and AI from their scapulothoracic contact ellipsoids."""

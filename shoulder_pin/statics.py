@@ -40,7 +40,7 @@ from shoulder_pin.hill import PASSIVE_MODES, fibre_state, hill_parameters, muscl
 from shoulder_pin.loads import Load, applied_forces, generalized_force
 from shoulder_pin.model import BODIES, Model
 from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths, point_forces
-from shoulder_pin.paths import MusclePaths, compute_paths
+from shoulder_pin.paths import PATH_MODES, MusclePaths, compute_paths
 from shoulder_pin.posture import Posture, forward_kinematics
 from shoulder_pin.rhythm import contact_ellipsoid_scales
 from shoulder_pin.solvers import ProxQPSolver, QPProblem, QPResult, solve_lp, solve_qp
@@ -85,6 +85,7 @@ class StaticsOptions:
     balance_elbow: bool = False
     passive: str = "off"  # see shoulder_pin.hill: the source's passive parameters overload the adducted arm
     contact_tolerance: float = 0.005  # a landmark farther than this from its ellipsoid cannot push [m]
+    path_mode: str = "opensim"  # shoulder_pin.paths.PATH_MODES
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
@@ -98,6 +99,8 @@ class StaticsOptions:
                                    tuple(c for c in CRITERIA if c not in LP_CRITERIA))
         if self.passive not in PASSIVE_MODES:
             raise UnknownNameError("passive mode", self.passive, PASSIVE_MODES)
+        if self.path_mode not in PATH_MODES:
+            raise UnknownNameError("path mode", self.path_mode, PATH_MODES)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,7 +215,7 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
                   paths: MusclePaths | None = None) -> StaticProblem:
     """Build the pose's QP (see the module docstring); ``velocity``/``acceleration`` (11,) add inertia."""
     o = options or StaticsOptions()
-    paths = paths or compute_paths(model, posture)
+    paths = paths or compute_paths(model, posture, o.path_mode)
     data = forward_kinematics(model, posture)
     R = moment_arms_from_paths(model, posture, paths, include_forearm=True)  # (11, m)
     f_act, f_pas = muscle_capacity(model, paths.lengths, o.passive)

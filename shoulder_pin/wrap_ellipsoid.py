@@ -57,6 +57,8 @@ planar path (about 1 % of shoulder-like segments on the Thorax ellipsoid) keep t
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.special import ellipeinc
 
@@ -73,14 +75,169 @@ def _unit(v):
     return np.divide(v, n, out=np.zeros_like(v), where=n > 0.0)
 
 
+def _cross(a, b):
+    """Row-wise cross product of ``(n, 3)`` arrays (the same arithmetic as ``np.cross``, less overhead)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def _dot(a, b):
     return np.einsum("...i,...i->...", a, b)
 
 
 # --------------------------------------------------------------------------- closest points (Eberly)
+# Eberly's Newton iteration on t (the closest point is a^2 u / (t + a^2) per axis), as OpenSim runs
+# it: at most 64 steps, stop when |f(t)| < 1e-9 or the step is not finite. Only rows still iterating
+# are computed (compacted arrays); up to _SCALAR_ROWS rows are iterated in plain Python floats, which
+# is faster there and gives the same IEEE results (same operations in the same order).
+_SCALAR_ROWS = 8
+_NEWTON_STEPS = 64
+
+
+def _newton_2d(a2, b2, a2u2, b2v2, t):
+    """Eberly's 2-D iteration; returns the ``t`` at which the last accepted ``f`` was evaluated."""
+    t = np.array(t, dtype=float)
+    used = t.copy()
+    if len(t) <= _SCALAR_ROWS:
+        for k, (A2, B2, AU, BV, tt) in enumerate(zip(a2.tolist(), b2.tolist(), a2u2.tolist(), b2v2.tolist(),
+                                                     t.tolist())):
+            u_ = tt
+            for _ in range(_NEWTON_STEPS):
+                u_ = tt
+                P, Q = tt + A2, tt + B2
+                f = P * P * Q * Q - AU * Q * Q - BV * P * P
+                if not abs(f) >= 1e-9:
+                    break
+                den = 2.0 * (P * Q * (P + Q) - AU * Q - BV * P)
+                if den == 0.0:
+                    break
+                step = f / den
+                if not math.isfinite(step):
+                    break
+                tt = tt - step
+            used[k] = u_
+        return used
+    idx = np.arange(len(t))
+    A2, B2, AU, BV, tt = a2, b2, a2u2, b2v2, t
+    for _ in range(_NEWTON_STEPS):
+        if not len(idx):
+            break
+        used[idx] = tt
+        P, Q = tt + A2, tt + B2
+        f = P * P * Q * Q - AU * Q * Q - BV * P * P
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            step = f / (2.0 * (P * Q * (P + Q) - AU * Q - BV * P))
+        ok = (np.abs(f) >= 1e-9) & np.isfinite(step)
+        tt = tt - step
+        if not ok.all():
+            idx, A2, B2, AU, BV, tt = idx[ok], A2[ok], B2[ok], AU[ok], BV[ok], tt[ok]
+    return used
+
+
+def _newton_3d(a2, c, t):
+    """Eberly's 3-D iteration (``(m, 3)`` ``a^2`` and ``a^2 u^2``); returns the ``t`` of the last ``f``."""
+    t = np.array(t, dtype=float)
+    used = t.copy()
+    if len(t) <= _SCALAR_ROWS:
+        for k, ((A0, A1, A2), (c0, c1, c2), tt) in enumerate(zip(a2.tolist(), c.tolist(), t.tolist())):
+            u_ = tt
+            for _ in range(_NEWTON_STEPS):
+                u_ = tt
+                P, Q, R = tt + A0, tt + A1, tt + A2
+                PQ, QR, PR = P * Q, Q * R, P * R
+                PQR = PQ * R
+                f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
+                if not abs(f) >= 1e-9:
+                    break
+                fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
+                if fp == 0.0:
+                    break
+                step = f / fp
+                if not math.isfinite(step):
+                    break
+                tt = tt - step
+            used[k] = u_
+        return used
+    idx = np.arange(len(t))
+    A0, A1, A2 = (np.ascontiguousarray(x) for x in a2.T)
+    C0, C1, C2 = (np.ascontiguousarray(x) for x in c.T)
+    tt = t
+    for _ in range(_NEWTON_STEPS):
+        if not len(idx):
+            break
+        used[idx] = tt
+        P, Q, R = tt + A0, tt + A1, tt + A2
+        PQ, QR, PR = P * Q, Q * R, P * R
+        PQR = PQ * R
+        f = PQR * PQR - C0 * (QR * QR) - C1 * (PR * PR) - C2 * (PQ * PQ)
+        fp = 2.0 * (PQR * (QR + PR + PQ) - C0 * Q * R * (Q + R) - C1 * P * R * (P + R) - C2 * P * Q * (P + Q))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            step = f / fp
+        ok = (np.abs(f) >= 1e-9) & np.isfinite(step)
+        tt = tt - step
+        if not ok.all():
+            idx, A0, A1, A2, C0, C1, C2, tt = idx[ok], A0[ok], A1[ok], A2[ok], C0[ok], C1[ok], C2[ok], tt[ok]
+    return used
+
+
+def _closest_2d_scalar(A: float, B: float, U: float, V: float) -> tuple[float, float]:
+    """One point of :func:`_closest_2d` in Python floats (same operations, same results)."""
+    nx, ny = abs(U) <= _ROUNDOFF, abs(V) <= _ROUNDOFF
+    if nx and ny:
+        if A < B:
+            return (-A if U < 0 else A), V
+        return U, (-B if V < 0 else B)
+    if nx:
+        if A >= B or abs(V) >= B - A * A / B:
+            return U, (B if V >= 0 else -B)
+        yx = B * B * V / (B * B - A * A)
+        q = yx / B
+        return A * math.sqrt(abs(1 - q * q)), yx
+    if ny:
+        if B >= A or abs(U) >= A - B * B / A:
+            return (A if U >= 0 else -A), V
+        xy = A * A * U / (A * A - B * B)
+        q = xy / A
+        return xy, B * math.sqrt(abs(1 - q * q))
+    a2, b2 = A * A, B * B
+    qu, qv = U / A, V / B
+    t = 0.0 if qu * qu + qv * qv < 1.0 else max(A, B) * float(np.hypot(U, V))
+    t = float(_newton_2d(np.array([a2]), np.array([b2]), np.array([a2 * U * U]), np.array([b2 * V * V]),
+                         np.array([t]))[0])
+    return a2 * U / (t + a2), b2 * V / (t + b2)
+
+
+def _closest_3d_scalar(a0: float, a1: float, a2: float, u0: float, u1: float, u2: float) -> list[float]:
+    """One point of :func:`_closest_3d` in Python floats (same operations, same results)."""
+    special, best = -1, math.inf
+    for i, (ui, si) in enumerate(((u0, a1 + a2), (u1, a0 + a2), (u2, a0 + a1))):
+        if abs(ui) <= _ROUNDOFF and si < best:
+            special, best = i, si
+    a, u = (a0, a1, a2), [u0, u1, u2]
+    if special >= 0:
+        i1, i2 = int(_NEXT[0][special]), int(_NEXT[1][special])
+        u[i1], u[i2] = _closest_2d_scalar(a[i1], a[i2], u[i1], u[i2])
+        return u
+    s0, s1, s2 = a0 * a0, a1 * a1, a2 * a2
+    q0, q1, q2 = u0 / a0, u1 / a1, u2 / a2
+    inside = float(_dot(np.array([q0, q1, q2]), np.array([q0, q1, q2]))) < 1.0
+    t = 0.0 if inside else max(a0, a1, a2) * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    t = float(_newton_3d(np.array([[s0, s1, s2]]), np.array([[s0 * u0 * u0, s1 * u1 * u1, s2 * u2 * u2]]),
+                         np.array([t]))[0])
+    return [s0 * u0 / (t + s0), s1 * u1 / (t + s1), s2 * u2 / (t + s2)]
+
+
 def _closest_2d(A, B, U, V):
     """``WrapEllipsoid::closestPointToEllipse``: closest point on (x/A)^2+(y/B)^2=1 to (U, V)."""
     A, B, U, V = np.broadcast_arrays(*(np.asarray(z, float) for z in (A, B, U, V)))
+    if A.ndim == 1 and len(A) <= _SCALAR_ROWS:
+        xy = [_closest_2d_scalar(*row) for row in zip(A.tolist(), B.tolist(), U.tolist(), V.tolist())]
+        return np.array([r[0] for r in xy], dtype=float), np.array([r[1] for r in xy], dtype=float)
     x, y = np.array(U, copy=True), np.array(V, copy=True)
     nx, ny = np.abs(U) <= _ROUNDOFF, np.abs(V) <= _ROUNDOFF
     both = nx & ny
@@ -105,68 +262,63 @@ def _closest_2d(A, B, U, V):
         a2u2, b2v2 = a2 * u * u, b2 * v * v
         t = np.where((u / A[gen]) ** 2 + (v / B[gen]) ** 2 < 1.0, 0.0,
                      np.maximum(A[gen], B[gen]) * np.hypot(u, v))
-        act = np.ones(t.shape, bool)
-        Pl, Ql = t + a2, t + b2
-        for _ in range(64):
-            if not act.any():
-                break
-            P, Q = t + a2, t + b2
-            Pl, Ql = np.where(act, P, Pl), np.where(act, Q, Ql)
-            f = P * P * Q * Q - a2u2 * Q * Q - b2v2 * P * P
-            act &= np.abs(f) >= 1e-9
-            with np.errstate(divide="ignore", invalid="ignore"):
-                step = f / (2.0 * (P * Q * (P + Q) - a2u2 * Q - b2v2 * P))
-            act &= np.isfinite(step)
-            t = np.where(act, t - step, t)
-        x[gen], y[gen] = a2 * u / Pl, b2 * v / Ql
+        t = _newton_2d(a2, b2, a2u2, b2v2, t)
+        x[gen], y[gen] = a2 * u / (t + a2), b2 * v / (t + b2)
     return x, y
 
 
 def _closest_axis(a, U, k):
-    """OpenSim's 2-D reduction: keep coordinate ``k`` (per row) and solve in the other two."""
+    """OpenSim's 2-D reduction: keep coordinate ``k`` (per row) and solve in the other two.
+
+    ``a``: radii, ``(3,)`` or one row per point ``(m, 3)``.
+    """
     i1, i2 = _NEXT[0][k], _NEXT[1][k]
     rows = np.arange(len(U))
-    x, y = _closest_2d(a[i1], a[i2], U[rows, i1], U[rows, i2])
+    a = np.broadcast_to(a, U.shape)
+    x, y = _closest_2d(a[rows, i1], a[rows, i2], U[rows, i1], U[rows, i2])
     out = U.copy()
     out[rows, i1], out[rows, i2] = x, y
     return out
 
 
 def _closest_3d(a, U):
-    """``WrapEllipsoid::findClosestPoint`` (no forced axis): closest surface point to rows of ``U``."""
+    """``WrapEllipsoid::findClosestPoint`` (no forced axis): closest surface point to rows of ``U``.
+
+    ``a``: radii, ``(3,)`` or one row per point ``(m, 3)``.
+    """
     U = np.asarray(U, float)
+    a = np.broadcast_to(a, U.shape)
+    if len(U) <= _SCALAR_ROWS:
+        return np.array([_closest_3d_scalar(*ai, *ui) for ai, ui in zip(a.tolist(), U.tolist())],
+                        dtype=float).reshape(U.shape)
     out = U.copy()
     near = np.abs(U) <= _ROUNDOFF
-    sums = np.array([a[1] + a[2], a[0] + a[2], a[0] + a[1]])
-    special, best = np.full(len(U), -1), np.full(len(U), np.inf)
-    for i in range(3):
-        take = near[:, i] & (sums[i] < best)
-        special[take], best[take] = i, sums[i]
-    sp = special >= 0
-    if sp.any():
-        out[sp] = _closest_axis(a, U[sp], special[sp])
-    gen = ~sp
-    if gen.any():
-        u = U[gen]
+    gen = np.ones(len(U), bool)
+    if near.any():
+        sums = np.stack([a[:, 1] + a[:, 2], a[:, 0] + a[:, 2], a[:, 0] + a[:, 1]], axis=1)
+        special, best = np.full(len(U), -1), np.full(len(U), np.inf)
+        for i in range(3):
+            take = near[:, i] & (sums[:, i] < best)
+            special[take], best[take] = i, sums[take, i]
+        sp = special >= 0
+        if sp.any():
+            out[sp] = _closest_axis(a[sp], U[sp], special[sp])
+        gen = ~sp
+    if gen.all():
+        u = U
         a2 = a * a
         c = a2 * u * u
-        t = np.where(_dot(u / a, u / a) < 1.0, 0.0, a.max() * np.linalg.norm(u, axis=1))
-        act = np.ones(len(u), bool)
-        den = t[:, None] + a2
-        for _ in range(64):
-            if not act.any():
-                break
-            P, Q, R = (t[:, None] + a2).T
-            den = np.where(act[:, None], np.stack([P, Q, R], 1), den)
-            f = (P * Q * R) ** 2 - c[:, 0] * (Q * R) ** 2 - c[:, 1] * (P * R) ** 2 - c[:, 2] * (P * Q) ** 2
-            act &= np.abs(f) >= 1e-9
-            fp = 2.0 * (P * Q * R * (Q * R + P * R + P * Q) - c[:, 0] * Q * R * (Q + R)
-                        - c[:, 1] * P * R * (P + R) - c[:, 2] * P * Q * (P + Q))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                step = f / fp
-            act &= np.isfinite(step)
-            t = np.where(act, t - step, t)
-        out[gen] = a2 * u / den
+        t = np.where(_dot(u / a, u / a) < 1.0, 0.0, a.max(axis=1) * np.linalg.norm(u, axis=1))
+        t = _newton_3d(a2, c, t)
+        return a2 * u / (t[:, None] + a2)
+    if gen.any():
+        u = U[gen]
+        a = a[gen]
+        a2 = a * a
+        c = a2 * u * u
+        t = np.where(_dot(u / a, u / a) < 1.0, 0.0, a.max(axis=1) * np.linalg.norm(u, axis=1))
+        t = _newton_3d(a2, c, t)
+        out[gen] = a2 * u / (t[:, None] + a2)
     return out
 
 
@@ -178,6 +330,7 @@ def _c1(method, R1, R2, D, a):
     r12 = R2 - R1
     mid = R1 + 0.5 * r12
     fw = np.full(m, -np.inf)
+    a = np.broadcast_to(a, R1.shape)
     if method == "midpoint":
         return _closest_3d(a, mid), fw
     mu = np.abs(_unit(D))
@@ -196,12 +349,12 @@ def _c1(method, R1, R2, D, a):
     if fan.any():
         tt = np.arange(1, _FAN - 1) / _FAN
         sv = R1[fan, None, :] + tt[None, :, None] * r12[fan, None, :]
-        cs = _closest_3d(a, sv.reshape(-1, 3)).reshape(sv.shape)
+        cs = _closest_3d(np.repeat(a[fan], _FAN - 2, axis=0), sv.reshape(-1, 3)).reshape(sv.shape)
         vsum = _unit(_unit(cs - sv).sum(axis=1))
-        cfan = _closest_3d(a, mid[fan] + vsum)
+        cfan = _closest_3d(a[fan], mid[fan] + vsum)
         w = np.clip((mub[fan] - _MU_MIN) / (_MU_MAX - _MU_MIN), 0.0, 1.0)
         pure = mub[fan] <= _MU_MIN
-        blend = _closest_3d(a, w[:, None] * cF[fan] + (1 - w)[:, None] * cfan)
+        blend = _closest_3d(a[fan], w[:, None] * cF[fan] + (1 - w)[:, None] * cfan)
         c1[fan] = np.where(pure[:, None], cfan, blend)
         fw[fan] = np.where(pure, 1.0, 1.0 - w)
     return c1, fw
@@ -214,7 +367,7 @@ def _section(a, n, h):
     """
     ref = np.eye(3)[np.argmin(np.abs(n), axis=1)]
     e1 = _unit(ref - _dot(ref, n)[:, None] * n)
-    e2 = np.cross(n, e1)
+    e2 = _cross(n, e1)
     dv = 1.0 / (a * a)
     x0 = h[:, None] * n
     m11, m12, m22 = _dot(e1 * dv, e1), _dot(e1 * dv, e2), _dot(e2 * dv, e2)
@@ -226,7 +379,7 @@ def _section(a, n, h):
     phi = 0.5 * np.arctan2(2.0 * m12, m11 - m22)  # direction of the largest eigenvalue
     E1 = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
     C = x0 + y1[:, None] * e1 + y2[:, None] * e2
-    return C, np.sqrt(k / (half + rad)), np.sqrt(k / (half - rad)), E1, np.cross(n, E1)
+    return C, np.sqrt(k / (half + rad)), np.sqrt(k / (half - rad)), E1, _cross(n, E1)
 
 
 def _on(sec, th):
@@ -249,11 +402,11 @@ def _arc(sec, th0, dth):
 
 def _plane_path(X1, X2, c1, a, on1, on2):
     """Tangent points and arc in the plane through ``X1``, ``X2``, ``c1`` (scaled coordinates)."""
-    n = np.cross(X1 - X2, X1 - c1)
+    n = _cross(X1 - X2, X1 - c1)
     good = np.linalg.norm(n, axis=1) > 1e-12
     n = _unit(n)
     sec = _section(a, n, _dot(n, c1))
-    side = lambda Y: np.sign(_dot(np.cross(X2 - X1, Y - X1), n))  # noqa: E731
+    side = lambda Y: np.sign(_dot(_cross(X2 - X1, Y - X1), n))  # noqa: E731
     sc = side(c1)
     ths = []
     for X, on in ((X1, on1), (X2, on2)):
@@ -299,7 +452,7 @@ def _shoot(X1, sec, psi, ell, a, nsteps, record=False):
 def _residual(X2, xe, ve, a):
     g = xe / (a * a)
     w = _unit(X2 - xe)
-    return np.stack([_dot(X2, g) - 1.0, _dot(np.cross(ve, w), _unit(g))], axis=1)
+    return np.stack([_dot(X2, g) - 1.0, _dot(_cross(ve, w), _unit(g))], axis=1)
 
 
 def _geodesic(X1, X2, t1, arc, a, nsteps=32, iters=15, tol=1e-13):
@@ -313,12 +466,13 @@ def _geodesic(X1, X2, t1, arc, a, nsteps=32, iters=15, tol=1e-13):
     eps = 1e-7
     rep = lambda z: np.concatenate([z, z, z])  # noqa: E731
     sec3 = tuple(rep(z) for z in sec)
+    a3 = rep(np.broadcast_to(a, X1.shape)) if np.ndim(a) == 2 else a
     ok = np.zeros(m, bool)
     for _ in range(iters):
         P3 = np.concatenate([psi, psi + eps, psi])
         L3 = np.concatenate([ell, ell, ell + eps])
-        _, xe, ve, _ = _shoot(rep(X1), sec3, P3, L3, a, nsteps)
-        F = _residual(rep(X2), xe, ve, a).reshape(3, m, 2)
+        _, xe, ve, _ = _shoot(rep(X1), sec3, P3, L3, a3, nsteps)
+        F = _residual(rep(X2), xe, ve, a3).reshape(3, m, 2)
         ok = np.abs(F[0]).max(axis=1) < tol
         if ok.all():
             break
@@ -346,13 +500,14 @@ def ellipsoid_core(p, s, radii, axis, sign, method, inside, geometry=False):
     if method not in _METHODS:
         raise WrappingError(f"unknown ellipsoid wrap method {method!r}; valid: {', '.join(_METHODS)}")
     res = _empty(p, s)
-    fac = 3.0 / radii.sum()
-    a, X1all, X2all = radii * fac, p * fac, s * fac
+    radii = np.broadcast_to(np.asarray(radii, float), p.shape)  # one row of radii per segment
+    fac = 3.0 / radii.sum(axis=1)
+    a, X1all, X2all = radii * fac[:, None], p * fac[:, None], s * fac[:, None]
     q1, q2 = _dot(X1all / a, X1all / a), _dot(X2all / a, X2all / a)
     depth = lambda x, q: np.linalg.norm(x, axis=1) * (1.0 - 1.0 / np.sqrt(np.maximum(q, 1e-300)))  # noqa
     ins = _inside(q1 - 1 < -1e-4, q2 - 1 < -1e-4, -depth(p, q1), -depth(s, q2),
-                  f"ellipsoid (radii {radii[0]:g}, {radii[1]:g}, {radii[2]:g} m; depth along the ray "
-                  "from the centre)", inside)
+                  lambda i: f"ellipsoid (radii {radii[i, 0]:g}, {radii[i, 1]:g}, {radii[i, 2]:g} m; depth along "
+                  "the ray from the centre)", inside)
     col = np.abs(_dot(_unit(X1all), _unit(X2all)) - 1.0) < 1e-4
     D = X1all - X2all
     f1, f2 = D / a, X2all / a
@@ -362,9 +517,10 @@ def ellipsoid_core(p, s, radii, axis, sign, method, inside, geometry=False):
         sq = np.sqrt(np.maximum(disc, 0.0))
         l1, l2 = (-qb + sq) / (2 * qa), (-qb - sq) / (2 * qa)
     hit = ~ins & ~col & (disc >= 0) & (l1 > 0) & (l1 < 1) & (l2 > 0) & (l2 < 1)
+    res["code"][ins] = 1  # INSIDE
     if not hit.any():
         return res
-    X1, X2, D = X1all[hit], X2all[hit], D[hit]
+    X1, X2, D, a, fac_all, fac = X1all[hit], X2all[hit], D[hit], a[hit], fac, fac[hit]
     R1, R2 = X2 + l1[hit, None] * D, X2 + l2[hit, None] * D
     c1, fw = _c1("hybrid" if method == "geodesic" else method, R1, R2, D, a)
     wrong = np.zeros(len(c1), bool)
@@ -378,7 +534,7 @@ def ellipsoid_core(p, s, radii, axis, sign, method, inside, geometry=False):
             if pull.any():
                 moved = cw[pull].copy()
                 moved[:, axis] *= 1.0 - w[pull]
-                cw[pull] = _closest_3d(a, moved)
+                cw[pull] = _closest_3d(a[wrong][pull], moved)
             c1[wrong] = cw
     on1, on2 = np.abs(q1[hit] - 1) < 1e-4, np.abs(q2[hit] - 1) < 1e-4
     good, t1, t2, arc, draw = _plane_path(X1, X2, c1, a, on1, on2)
@@ -391,9 +547,11 @@ def ellipsoid_core(p, s, radii, axis, sign, method, inside, geometry=False):
         draw = draw + (ok, gdraw, X1)
     idx = np.flatnonzero(hit)[good]
     res["wrapped"][idx] = True
-    res["t1"][idx], res["t2"][idx], res["arc"][idx] = t1[good] / fac, t2[good] / fac, arc[good] / fac
+    res["code"][idx] = 3  # MANDATORY: OpenSim's ellipsoid returns mandatoryWrap whenever it wraps
+    fg = fac[good]
+    res["t1"][idx], res["t2"][idx], res["arc"][idx] = t1[good] / fg[:, None], t2[good] / fg[:, None], arc[good] / fg
     if geometry:
-        res["draw"], res["good"], res["fac"], res["a"] = draw, good, fac, a
+        res["draw"], res["good"], res["fac"], res["a"] = draw, good, fac_all, a
         res["mirrored"] = np.zeros(len(p), bool)
         res["mirrored"][np.flatnonzero(hit)] = wrong
     return res
@@ -404,7 +562,7 @@ def ellipsoid_surface_path(p, s, radii, axis, sign, method, k):
     res = ellipsoid_core(p[:1], s[:1], radii, axis, sign, method, "straight", geometry=True)
     if not res["wrapped"][0]:
         return np.zeros((0, 3))
-    fac, a = res["fac"], res["a"]
+    fac, a = float(res["fac"][0]), res["a"]
     sec, start, span, use_ccw = res["draw"][:4]
     if method == "geodesic" and res["draw"][4][0]:
         gsec, psi = res["draw"][5]

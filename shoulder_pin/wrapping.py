@@ -21,9 +21,13 @@ re-derived and written independently:
 * Sphere: OpenSim's tangent points and great-circle arc exactly, including its far-side quadrant
   case, where OpenSim's arc length is NEGATIVE (``-r (2 pi - angle)``).
 * Cylinder: OpenSim's wrap decision, tangent side and 4.6's signed-angle rule for long wraps; the
-  path is the exact helical geodesic (``method="geodesic"``, what OpenSim converges to when it
-  iterates tangency, i.e. on paths with two or more wrap objects) or OpenSim's non-iterated
-  tangent points (``method="opensim"``, paths with a single wrap object).
+  path is OpenSim's non-iterated tangent points (``method="opensim"``, paths with a single wrap
+  object), OpenSim's iterated ones (``method="iterated"``, paths with two or more wrap objects; an
+  iterate that stops at 0.1 deg of tangency, reproduced step by step) or the exact helical geodesic
+  (``method="geodesic"``, the limit of that iteration; lengths within ~1e-5 m of "iterated" without a
+  quadrant, but NOT with one: OpenSim's iteration can run far along the axis on long wraps).
+* Every result carries OpenSim's return code (``WrapBatch.code``), which decides how a path with
+  several candidate segments picks one (see :mod:`shoulder_pin.paths`).
 * Ellipsoid: OpenSim's planar "hybrid"/"midpoint" algorithm or a true geodesic; see
   :mod:`shoulder_pin.wrap_ellipsoid`.
 
@@ -33,13 +37,18 @@ lines through a sphere's centre have documented fallbacks in the functions below
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from shoulder_pin.errors import WrappingError
 
-__all__ = ["WrapBatch", "surface_path", "wrap_cylinder", "wrap_ellipsoid", "wrap_sphere"]
+__all__ = ["INSIDE", "MANDATORY", "NO_WRAP", "WRAPPED", "WrapBatch", "surface_path", "wrap_cylinder",
+           "wrap_ellipsoid", "wrap_sphere"]
+
+#: OpenSim's ``WrapObject::WrapAction`` values (``noWrap, insideRadius, wrapped, mandatoryWrap``).
+NO_WRAP, INSIDE, WRAPPED, MANDATORY = 0, 1, 2, 3
 
 _QUADRANTS = {"all": (0, 0), "+x": (0, 1), "x": (0, 1), "-x": (0, -1), "+y": (1, 1), "y": (1, 1),
               "-y": (1, -1), "+z": (2, 1), "z": (2, 1), "-z": (2, -1)}
@@ -54,12 +63,17 @@ class WrapBatch:
         t1: ``(n, 3)`` first tangent point (on the side of ``p``); equals ``p`` when not wrapped.
         t2: ``(n, 3)`` second tangent point (on the side of ``s``); equals ``s`` when not wrapped.
         arc_length: ``(n,)`` length on the surface between ``t1`` and ``t2`` [m]; 0 when not wrapped.
+        code: ``(n,)`` int, OpenSim's ``WrapObject::WrapAction`` for the segment: :data:`NO_WRAP`,
+            :data:`INSIDE` (an end point inside), :data:`WRAPPED` (wraps; a multi-segment path takes
+            the candidate that lengthens it least) or :data:`MANDATORY` (wraps; the first such
+            candidate segment is taken). ``None`` only for batches built by hand.
     """
 
     wrapped: np.ndarray
     t1: np.ndarray
     t2: np.ndarray
     arc_length: np.ndarray
+    code: np.ndarray | None = None
 
     def total_length(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Return the ``(n,)`` path length ``|p-t1| + arc + |t2-s|`` (``|p-s|`` where not wrapped)."""
@@ -110,26 +124,47 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return np.divide(v, n, out=np.zeros_like(v), where=n > 0.0)
 
 
-def _inside(mask_p: np.ndarray, mask_s: np.ndarray, depth_p, depth_s, what: str, inside: str) -> np.ndarray:
-    """Apply the inside-point policy; return the mask of segments with an end point inside."""
+def _inside(mask_p: np.ndarray, mask_s: np.ndarray, depth_p, depth_s, what, inside: str) -> np.ndarray:
+    """Apply the inside-point policy; return the mask of segments with an end point inside.
+
+    ``what`` names the obstacle: a string, or a function of the row index returning one.
+    """
     if inside not in ("straight", "raise"):
         raise WrappingError(f"inside must be 'straight' or 'raise', got {inside!r}")
     if inside == "raise" and (mask_p.any() or mask_s.any()):
         for name, m, d in (("p", mask_p, depth_p), ("s", mask_s, depth_s)):
             if m.any():
                 i = int(np.argmax(m))
-                raise WrappingError(f"{name}[{i}] lies {1e3 * float(d[i]):.3f} mm inside the {what}; "
+                label = what(i) if callable(what) else what
+                raise WrappingError(f"{name}[{i}] lies {1e3 * float(d[i]):.3f} mm inside the {label}; "
                                     "a path point inside an obstacle cannot be wrapped")
     return mask_p | mask_s
 
 
+def _per_row(value, n: int) -> np.ndarray:
+    """A scalar or ``(n,)`` dimension as an ``(n,)`` float array (read-only view for scalars)."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` without its per-call overhead)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty((len(a), 3))
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def _empty(p: np.ndarray, s: np.ndarray) -> dict:
     """Unwrapped result arrays (t1 = p, t2 = s, arc = 0)."""
-    return {"wrapped": np.zeros(len(p), bool), "t1": p.copy(), "t2": s.copy(), "arc": np.zeros(len(p))}
+    return {"wrapped": np.zeros(len(p), bool), "t1": p.copy(), "t2": s.copy(), "arc": np.zeros(len(p)),
+            "code": np.zeros(len(p), np.int8)}
 
 
 def _batch(res: dict) -> WrapBatch:
-    return WrapBatch(res["wrapped"], res["t1"], res["t2"], res["arc"])
+    return WrapBatch(res["wrapped"], res["t1"], res["t2"], res["arc"], res["code"])
 
 
 def _pick(cond: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -137,11 +172,15 @@ def _pick(cond: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------------ sphere
-def _sphere_core(p: np.ndarray, s: np.ndarray, r: float, axis: int, sign: int, inside: str) -> dict:
-    """Sphere wrap, following ``WrapSphere::wrapLine`` (OpenSim 4.6) rule by rule."""
+def _sphere_core(p: np.ndarray, s: np.ndarray, r, axis: int, sign: int, inside: str) -> dict:
+    """Sphere wrap, following ``WrapSphere::wrapLine`` (OpenSim 4.6) rule by rule.
+
+    ``r`` is the radius, a scalar or one per row.
+    """
     res = _empty(p, s)
+    r = _per_row(r, len(p))
     dp, ds = np.linalg.norm(p, axis=1), np.linalg.norm(s, axis=1)
-    ins = _inside(dp < r, ds < r, r - dp, r - ds, f"sphere (radius {r:g} m)", inside)
+    ins = _inside(dp < r, ds < r, r - dp, r - ds, lambda i: f"sphere (radius {r[i]:g} m)", inside)
     # Intersection of the line s + l (p - s) with the sphere: both roots must lie in (0, 1).
     d = p - s
     qa, qb, qc = np.einsum("ij,ij->i", d, d), 2.0 * np.einsum("ij,ij->i", s, d), ds ** 2 - r * r
@@ -150,7 +189,9 @@ def _sphere_core(p: np.ndarray, s: np.ndarray, r: float, axis: int, sign: int, i
         sq = np.sqrt(np.maximum(disc, 0.0))
         l1, l2 = (-qb + sq) / (2.0 * qa), (-qb - sq) / (2.0 * qa)
     hit = ~ins & (qa > 0) & (disc >= 0) & (l1 > 0) & (l1 < 1) & (l2 > 0) & (l2 < 1)
+    res["code"][ins] = INSIDE
     u = _unit(d)
+    mandatory = np.zeros(len(p), bool)  # without a quadrant OpenSim's sphere never says "mandatory"
     if sign != 0:  # quadrant gate (only reachable for segments longer than 1 m: OpenSim's tt is in metres)
         on_p, on_s = _dsign(p[:, axis]) == sign, _dsign(s[:, axis]) == sign
         tt = np.einsum("ij,ij->i", p, u)
@@ -158,23 +199,25 @@ def _sphere_core(p: np.ndarray, s: np.ndarray, r: float, axis: int, sign: int, i
         mand = (np.einsum("ij,ij->i", mm, mm) < r * r) & (tt > 0) & (tt < 1)
         alt = (_dsign(p[:, axis]) != _dsign(s[:, axis])) & (_dsign(mm[:, axis]) != sign)
         hit &= ~((on_p | on_s) & ~mand & ~alt)
+        mandatory = (on_p | on_s) & mand
+    res["code"][hit] = np.where(mandatory[hit], MANDATORY, WRAPPED)
     if not hit.any():
         return res
-    P, S, U = p[hit], s[hit], u[hit]
-    hp = np.cross(U, _unit(S))
+    P, S, U, r = p[hit], s[hit], u[hit], r[hit]
+    hp = _cross(U, _unit(S))
     # OpenSim gives up below |hp| < 1e-5 and reuses the previous call's tangent points (state
     # dependent); we keep the true plane while it is defined and fall back to a fixed plane
     # containing the line (any such plane gives the same length when the line meets the centre).
     tiny = np.linalg.norm(hp, axis=1) < 1e-12
     if tiny.any():
         ref = np.eye(3)[np.argmin(np.abs(U[tiny]), axis=1)]
-        hp[tiny] = np.cross(U[tiny], ref)
+        hp[tiny] = _cross(U[tiny], ref)
     nrm = _unit(hp)
 
     def candidates(X):
         dist = np.linalg.norm(X, axis=1)
         y = -X / dist[:, None]
-        z = np.cross(nrm, y)
+        z = _cross(nrm, y)
         ang = np.arcsin(r / dist)
         L = (dist * np.cos(ang))[:, None]
         cy, sz = np.cos(ang)[:, None] * y, np.sin(ang)[:, None] * z
@@ -253,12 +296,12 @@ def _slide(P, S, q1, q2, rp, rs, r, far):
     """
     mpt = P + (rp / (rp + rs))[:, None] * (S - P)
     axis_pt = mpt * np.array([0.0, 0.0, 1.0])
-    pn = _unit(np.cross(_unit(P - axis_pt), _unit(S - axis_pt)))
-    vert = _unit(np.cross(_EZ, pn))
-    a1, a2 = axis_pt + r * vert, axis_pt - r * vert
+    pn = _unit(_cross(_unit(P - axis_pt), _unit(S - axis_pt)))
+    vert = _unit(_cross(np.broadcast_to(_EZ, pn.shape), pn))
+    a1, a2 = axis_pt + r[:, None] * vert, axis_pt - r[:, None] * vert
     d1, d2 = ((mpt - a1) ** 2).sum(1), ((mpt - a2) ** 2).sum(1)
     apex = _pick((d1 < d2) ^ far, a1, a2)
-    pn2 = _unit(np.cross(_unit(P - apex), _unit(S - apex)))
+    pn2 = _unit(_cross(_unit(P - apex), _unit(S - apex)))
     d = -np.einsum("ij,ij->i", P, pn2)
     zs = []
     for q, h in ((q1, P[:, 2]), (q2, S[:, 2])):
@@ -277,18 +320,102 @@ def _slide(P, S, q1, q2, rp, rs, r, far):
     return np.where(acc1, z1p, zp), np.where(acc2, z2p, zq)
 
 
-def _cylinder_core(p, s, r: float, length: float, axis: int, sign: int, inside: str,
+_CYLINDER_METHODS = ("geodesic", "opensim", "iterated")
+_TANGENCY = np.radians(0.1)  # OpenSim's TANGENCY_THRESHOLD
+_MAX_SPIRAL_ITERATIONS = 100  # OpenSim's MAX_ITERATIONS in WrapCylinder.cpp
+_SPIRAL_STEP = 0.002  # OpenSim samples the spiral every 2 mm
+
+
+def _iterate_tangency(P, S, q1, q2, z1, z2, r, sweep):
+    """OpenSim's tangent-point iteration of a cylinder wrap in a multi-wrap path.
+
+    ``WrapCylinder::_make_spiral_path`` with ``singleWrap`` false: the spiral from ``t1`` to ``t2`` is
+    sampled every ~2 mm (``n = int(length / 2 mm)`` chords). While ``n >= 2`` and fewer than 100
+    rounds were made, each tangent point ``t`` of an end point ``x`` is checked against the spiral
+    point ``w`` next to it (at ``1/n``, resp. ``1 - 1/n``; the latter computed, as OpenSim does, from
+    the already moved ``t1`` and the previous axial distance): if the angles of ``x -> t`` and
+    ``t -> w`` with the axis differ by more than 0.1 deg, ``t`` slides along the axis 1.5 times the
+    way to the point of its axis-parallel line closest to the line ``x w``. The loop ends when
+    neither point moves. The result is an iterate, not the geodesic (lengths differ by < 1e-5 m).
+
+    Rows are iterated one by one in scalar arithmetic: a row needs 0 to ~60 rounds and there are
+    only a few rows per call, where numpy's per-call overhead would dominate.
+    """
+    z1, z2 = z1.copy(), z2.copy()
+    acos, cos, sin, sqrt, floor = math.acos, math.cos, math.sin, math.sqrt, math.floor
+    thr, step, rounds = _TANGENCY, _SPIRAL_STEP, _MAX_SPIRAL_ITERATIONS
+    for k, (p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk) in enumerate(zip(
+            *P.T.tolist(), *S.T.tolist(), *q1[:, :2].T.tolist(), *q2[:, :2].T.tolist(), sweep.tolist(),
+            z1.tolist(), z2.tolist(), np.broadcast_to(r, sweep.shape).tolist())):
+        x = rk * sw
+        d0, d1 = a0 - p0, a1 - p1  # horizontal offsets of t1 from p and of t2 from s (fixed)
+        e0, e1 = b0 - s0, b1 - s1
+        for _ in range(rounds):
+            axial = zb - za
+            n = floor(sqrt(x * x + axial * axial) / step)
+            if n < 2:
+                break
+            t = 1.0 / n
+            # --- t1 against the spiral point at t (OpenSim's _adjust_tangent_point)
+            ang = sw * t
+            c, s = cos(ang), sin(ang)
+            w0, w1, w2 = c * a0 - s * a1, s * a0 + c * a1, za + t * axial
+            d2 = za - p2
+            nn = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            ca = d2 / nn if nn > 0.0 else 0.0
+            f0, f1, f2 = w0 - a0, w1 - a1, w2 - za
+            nn = sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+            cb = f2 / nn if nn > 0.0 else 0.0
+            moved = False
+            if abs(acos(ca) - acos(cb)) > thr:  # |ca|, |cb| <= 1: a component over the norm
+                g0, g1 = w0 - p0, w1 - p1  # closest point of the vertical line through t1 to the line p w
+                gg = g0 * g0 + g1 * g1
+                if gg > 0.0:
+                    u = (d0 * g0 + d1 * g1) / gg
+                    za_new = za + 1.5 * (p2 + u * (w2 - p2) - za)
+                    moved = True
+            if not moved:
+                za_new = za
+            # --- t2 against the spiral point at 1 - t, built from the moved t1 and the old axial distance
+            ang = sw * (1.0 - t)
+            c, s = cos(ang), sin(ang)
+            w0, w1, w2 = c * a0 - s * a1, s * a0 + c * a1, za_new + (1.0 - t) * axial
+            d2 = zb - s2
+            nn = sqrt(e0 * e0 + e1 * e1 + d2 * d2)
+            ca = d2 / nn if nn > 0.0 else 0.0
+            f0, f1, f2 = w0 - b0, w1 - b1, w2 - zb
+            nn = sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+            cb = f2 / nn if nn > 0.0 else 0.0
+            if abs(acos(ca) - acos(cb)) > thr:  # |ca|, |cb| <= 1: a component over the norm
+                g0, g1 = w0 - s0, w1 - s1
+                gg = g0 * g0 + g1 * g1
+                if gg > 0.0:
+                    u = (e0 * g0 + e1 * g1) / gg
+                    zb = zb + 1.5 * (s2 + u * (w2 - s2) - zb)
+                    moved = True
+            za = za_new
+            if not moved:
+                break
+        z1[k], z2[k] = za, zb
+    return z1, z2
+
+
+def _cylinder_core(p, s, r, length, axis: int, sign: int, inside: str,
                    method: str = "geodesic", long_wrap_rule: str = "opensim") -> dict:
-    """Cylinder wrap: OpenSim's decision, tangent side and angle rule (``WrapCylinder::wrapLine``)."""
-    if method not in ("geodesic", "opensim"):
-        raise WrappingError(f"unknown cylinder wrap method {method!r}; valid: geodesic, opensim")
+    """Cylinder wrap: OpenSim's decision, tangent side and angle rule (``WrapCylinder::wrapLine``).
+
+    ``r`` and ``length`` are scalars or one per row.
+    """
+    if method not in _CYLINDER_METHODS:
+        raise WrappingError(f"unknown cylinder wrap method {method!r}; valid: {', '.join(_CYLINDER_METHODS)}")
     if long_wrap_rule not in ("opensim", "geometric"):
         raise WrappingError(f"long_wrap_rule must be 'opensim' or 'geometric', got {long_wrap_rule!r}")
     res = _empty(p, s)
     res["sweep"] = np.zeros(len(p))
+    r, length = _per_row(r, len(p)), _per_row(length, len(p))
     rho_p, rho_s = np.hypot(p[:, 0], p[:, 1]), np.hypot(s[:, 0], s[:, 1])
     ins = _inside(rho_p < r, rho_s < r, r - rho_p, r - rho_s,
-                  f"cylinder (radius {r:g} m, infinite along z)", inside)
+                  lambda i: f"cylinder (radius {r[i]:g} m, infinite along z)", inside)
     # Closest approach of the line p->s to the (infinite) axis (WrapMath::IntersectLines).
     d = s - p
     dxy2 = d[:, 0] ** 2 + d[:, 1] ** 2
@@ -297,20 +424,23 @@ def _cylinder_core(p, s, r: float, length: float, axis: int, sign: int, inside: 
         t12 = np.where(par, np.nan, -(p[:, 0] * d[:, 0] + p[:, 1] * d[:, 1]) / dxy2)
     near = p + np.nan_to_num(t12)[:, None] * d
     cuts = (near[:, 0] ** 2 + near[:, 1] ** 2 < r * r) & (t12 > 0) & (t12 < 1)
+    res["code"][ins] = INSIDE
     if sign == 0:
         hit = ~ins & cuts
+        mandatory = cuts
     else:
         on_p, on_s = _dsign(p[:, axis]) == sign, _dsign(s[:, axis]) == sign
         alt = (_dsign(p[:, axis]) != _dsign(s[:, axis])) & (_dsign(near[:, axis]) != sign)
         hit = ~ins & ~((on_p | on_s) & ~cuts & ~alt)  # both points off the active side: always wraps
+        mandatory = (on_p | on_s) & cuts  # otherwise OpenSim's return code stays "wrapped"
     if not hit.any():
         return res
-    P, S = p[hit], s[hit]
+    P, S, r, length = p[hit], s[hit], r[hit], length[hit]
 
     def candidates(X):
         rho = np.hypot(X[:, 0], X[:, 1])
         vv = np.stack([X[:, 0] / rho, X[:, 1] / rho, np.zeros(len(X))], axis=1)
-        uu = np.cross(_EZ, vv)
+        uu = _cross(np.broadcast_to(_EZ, vv.shape), vv)
         base = (r * r / rho)[:, None] * vv
         off = (r * np.sqrt(np.maximum(1.0 - (r / rho) ** 2, 0.0)))[:, None] * uu
         return base + off, base - off, rho  # radial parts (xy) of the two tangent candidates
@@ -346,7 +476,7 @@ def _cylinder_core(p, s, r: float, length: float, axis: int, sign: int, inside: 
     keep = ~(((z1o < -half) | (z1o > half)) & ((z2o < -half) | (z2o > half)))  # OpenSim: off the ends
     # Swept angle about +z. OpenSim 4.6 takes the SIGNED angle from t1 to t2 and, for a long wrap,
     # uses 2 pi - angle, which exceeds a full turn when the signed angle is negative.
-    ths = np.arctan2(np.cross(q1, q2)[:, 2], np.einsum("ij,ij->i", q1, q2))
+    ths = np.arctan2(q1[:, 0] * q2[:, 1] - q1[:, 1] * q2[:, 0], np.einsum("ij,ij->i", q1, q2))
     if long_wrap_rule == "opensim":
         sweep = np.where(long_wrap, -(2.0 * np.pi - ths), ths)
     else:
@@ -354,6 +484,10 @@ def _cylinder_core(p, s, r: float, length: float, axis: int, sign: int, inside: 
     theta = np.abs(sweep)
     if method == "opensim":
         z1, z2 = z1o, z2o
+    elif method == "iterated":  # only the kept rows: OpenSim stops before iterating the others
+        z1, z2 = z1o.copy(), z2o.copy()
+        z1[keep], z2[keep] = _iterate_tangency(P[keep], S[keep], q1[keep], q2[keep], z1o[keep], z2o[keep],
+                                               r[keep], sweep[keep])
     else:  # geodesic: unroll the cylinder, the path is straight in (arc length, z)
         l1 = np.sqrt(np.maximum(rp ** 2 - r * r, 0.0))
         H = l1 + r * theta + np.sqrt(np.maximum(rs ** 2 - r * r, 0.0))
@@ -363,6 +497,7 @@ def _cylinder_core(p, s, r: float, length: float, axis: int, sign: int, inside: 
             z2 = np.where(H > 0, P[:, 2] + dz * (l1 + r * theta) / H, S[:, 2])
     idx = np.flatnonzero(hit)[keep]
     res["wrapped"][idx] = True
+    res["code"][idx] = np.where(mandatory[idx], MANDATORY, WRAPPED)
     res["t1"][idx] = (q1 + z1[:, None] * _EZ)[keep]
     res["t2"][idx] = (q2 + z2[:, None] * _EZ)[keep]
     res["arc"][idx] = np.hypot(r * theta, z2 - z1)[keep]
@@ -390,10 +525,14 @@ def wrap_cylinder(p, s, radius: float, length: float, quadrant: str = "all", met
     Tangent heights: ``method="geodesic"`` (default) gives the exact helical geodesic: with ``l1``,
     ``l2`` the tangent lengths in projection, ``H = l1 + r theta + l2`` and ``dz = s_z - p_z``, the
     unrolled path is straight, ``z1 = p_z + dz l1 / H``, ``z2 = p_z + dz (l1 + r theta) / H``, arc
-    ``hypot(r theta, z2 - z1)``. OpenSim reaches the same (to 0.1 deg of tangency) only when it
-    iterates the tangent points, which 4.6 skips when the path has a single wrap object
-    (``WrapResult::singleWrap``). ``method="opensim"`` reproduces that non-iterated case: tangent
-    points slid along the axis to the plane through ``p``, ``s`` and an "apex" on the cylinder.
+    ``hypot(r theta, z2 - z1)``. ``method="opensim"`` reproduces OpenSim's tangent points when the path
+    has a single wrap object (``WrapResult::singleWrap``): slid along the axis to the plane through
+    ``p``, ``s`` and an "apex" on the cylinder. ``method="iterated"`` reproduces OpenSim on paths with
+    two or more wrap objects: from those points, ``WrapCylinder::_make_spiral_path`` slides each
+    tangent point along the axis until its segment is within 0.1 deg of tangent to the spiral's first
+    2 mm chord (at most 100 rounds; see :func:`_iterate_tangency`). Its length is within ~1e-5 m of
+    the geodesic's without a quadrant; with one, long wraps can differ by metres (OpenSim's iteration
+    walks off along the infinite cylinder) -- "iterated" matches OpenSim there too (to 1e-10 m).
 
     Args:
         p: ``(n, 3)`` points before the obstacle [m], cylinder frame.
@@ -401,7 +540,7 @@ def wrap_cylinder(p, s, radius: float, length: float, quadrant: str = "all", met
         radius: cylinder radius [m].
         length: cylinder length along z [m].
         quadrant: OpenSim quadrant name.
-        method: ``"geodesic"`` or ``"opensim"``.
+        method: ``"geodesic"``, ``"opensim"`` or ``"iterated"``.
         inside: ``"straight"`` (OpenSim) or ``"raise"``.
         long_wrap_rule: ``"opensim"`` or ``"geometric"``.
 

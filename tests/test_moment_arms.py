@@ -12,11 +12,12 @@ from shoulder_pin.posture import anatomical_axes
 from shoulder_pin.rhythm import _DSEM
 
 FD_STEP = 1e-6  # [rad]
-#: muscles whose path is straight, sphere- or cylinder-wrapped, or moving-point driven: −∂L/∂v exactly.
-#: Muscles over OpenSim's ellipsoid algorithm are excluded: that path is not a shortest path, so its
-#: length is not differentiable in the envelope sense (OpenSim's own moment arms use the same formula).
-EXACT = ["Coracobrachialis", "TRIlong", "BIC_brevis", "BIC_long", "TeresMinor", "Supraspinatus_P",
-         "Subscapularis_S", "Subscapularis_I", "LatissimusDorsi_S", "LatissimusDorsi_M", "LatissimusDorsi_I"]
+#: In the default "opensim" path mode, muscles whose path is straight, sphere-wrapped or moving-point
+#: driven have exact moment arms; those over OpenSim's ellipsoid algorithm or in a two-wrap path are not
+#: shortest paths (OpenSim's own computeMomentArm uses the same envelope formula). In "shortest" mode
+#: every muscle's moment arm equals −dL/dq.
+EXACT_OPENSIM_MODE = ["Coracobrachialis", "TRIlong", "BIC_brevis", "BIC_long", "TeresMinor", "Supraspinatus_P",
+                      "LatissimusDorsi_S", "LatissimusDorsi_M", "LatissimusDorsi_I"]
 
 
 @pytest.fixture(scope="module")
@@ -26,18 +27,36 @@ def postures(model):
                                  elbow_flexion=rng.uniform(0, 90)) for _ in range(4)]
 
 
-def test_moment_arms_equal_finite_differences(model, postures):
-    idx = [model.muscle_names.index(n) for n in EXACT]
+def _fd_check(model, postures, mode, names):
+    idx = [model.muscle_names.index(n) for n in names]
     for p in postures:
-        arms = moment_arms(model, p, include_forearm=True)
+        arms = moment_arms(model, p, include_forearm=True, mode=mode)
         for d in range(model.nv):
             v = np.zeros(model.nv)
             v[d] = FD_STEP
-            lp = compute_paths(model, model.posture_from_q(pin.integrate(model.pin_spherical, p.q, v))).lengths
-            lm = compute_paths(model, model.posture_from_q(pin.integrate(model.pin_spherical, p.q, -v))).lengths
+            lp = compute_paths(model, model.posture_from_q(pin.integrate(model.pin_spherical, p.q, v)), mode).lengths
+            lm = compute_paths(model, model.posture_from_q(pin.integrate(model.pin_spherical, p.q, -v)), mode).lengths
             fd = -(lp - lm) / (2 * FD_STEP)
             err = np.abs(fd[idx] - arms[d, idx])
-            assert err.max() < 1e-6, f"row {d}: {EXACT[int(np.argmax(err))]} differs by {err.max():.2e} m"
+            assert err.max() < 1e-6, f"row {d}: {names[int(np.argmax(err))]} differs by {err.max():.2e} m"
+
+
+def test_moment_arms_equal_finite_differences_opensim_mode(model, postures):
+    _fd_check(model, postures, "opensim", EXACT_OPENSIM_MODE)
+
+
+def test_moment_arms_equal_finite_differences_shortest_mode_all_muscles(model, postures):
+    _fd_check(model, postures[:2], "shortest", list(model.muscle_names))
+
+
+def test_model_facade_matches_stage_functions(model, postures):
+    p = postures[0]
+    np.testing.assert_array_equal(model.muscle_lengths(p), compute_paths(model, p).lengths)
+    np.testing.assert_array_equal(model.moment_arms(p), moment_arms(model, p))
+    assert model.moment_arms(p, isb=True).shape == (9, model.n_muscles)
+    f_act, f_pas = model.muscle_capacity(p)
+    assert f_act.shape == f_pas.shape == (model.n_muscles,) and np.all(f_act >= 0) and np.all(f_pas >= 0)
+    assert len(model.muscle_paths(p)) == model.n_muscles
 
 
 def _abduction_and_axial(model, elevation, plane):
@@ -76,3 +95,19 @@ def test_v6_axial_rotation_moment_arms(model, elevation):
         assert r[external] < 0, (external, r[external])
     for group in (("Subscapularis_M",), ("Infraspinatus_S",), ("TeresMinor",)):
         assert 0.012 <= abs(r[group[0]]) <= 0.035, (group, r[group[0]])
+
+
+def test_joint_angle_moment_arms_equal_finite_differences(model, postures):
+    from shoulder_pin.posture import posture_from_revolute
+
+    idx = [model.muscle_names.index(n) for n in EXACT_OPENSIM_MODE]
+    p = postures[1]
+    arms = model.moment_arms(p, isb=True)
+    q = p.q_revolute
+    for k in range(9):
+        dq = np.zeros(11)
+        dq[k] = FD_STEP
+        lp = model.muscle_lengths(posture_from_revolute(q + dq, model))
+        lm = model.muscle_lengths(posture_from_revolute(q - dq, model))
+        err = np.abs(-(lp - lm)[idx] / (2 * FD_STEP) - arms[k, idx])
+        assert err.max() < 1e-6, (k, err.max())

@@ -150,6 +150,36 @@ def test_cylinder_methods_agree_to_second_order():
     assert np.median(d) < 1e-5
 
 
+def test_cylinder_iterated_is_close_to_geodesic():
+    p, s = _pairs("cylinder", (0.0126, 0.0857), 300, 3)
+    g = W.wrap_cylinder(p, s, 0.0126, 0.0857, "all")
+    it = W.wrap_cylinder(p, s, 0.0126, 0.0857, "all", method="iterated")
+    o = W.wrap_cylinder(p, s, 0.0126, 0.0857, "all", method="opensim")
+    assert np.array_equal(g.wrapped, it.wrapped)
+    Lg, Li, Lo = (b.total_length(p, s) for b in (g, it, o))
+    assert (Li >= Lg - 1e-12).all()  # the geodesic is the shortest
+    assert np.abs(Li - Lg).max() < 1e-5
+    assert np.abs(Li - Lg).sum() < np.abs(Lo - Lg).sum()  # iterating moves towards the geodesic
+    assert np.array_equal(np.hypot(it.t1[:, 0], it.t1[:, 1]), np.hypot(o.t1[:, 0], o.t1[:, 1]))  # axial slide
+
+
+def test_opensim_return_codes():
+    """WrapBatch.code is OpenSim's WrapAction: it decides how a path picks among candidate segments."""
+    p, s = np.array([[-0.05, 0.005, 0.0], [-0.05, 0.05, 0.0], [-0.01, 0.0, 0.0]]), \
+        np.array([[0.05, 0.005, 0.0], [0.05, 0.05, 0.0], [0.05, 0.0, 0.0]])
+    sph = W.wrap_sphere(p, s, 0.02)
+    assert sph.code.tolist() == [W.WRAPPED, W.NO_WRAP, W.INSIDE]  # an unconstrained sphere is never mandatory
+    ell = W.wrap_ellipsoid(p, s, (0.02, 0.025, 0.03))
+    assert ell.code.tolist() == [W.MANDATORY, W.NO_WRAP, W.INSIDE]  # the ellipsoid always is
+    cyl = W.wrap_cylinder(p, s, 0.02, 0.1)
+    assert cyl.code.tolist() == [W.MANDATORY, W.NO_WRAP, W.INSIDE]
+    # quadrant, both points off the active side: OpenSim wraps but says "wrapped", not mandatory
+    q = W.wrap_cylinder(np.array([[-0.04, 0.03, 0.0]]), np.array([[0.04, 0.03, 0.0]]), 0.01, 0.2, "-y")
+    assert q.wrapped[0] and q.code[0] == W.WRAPPED
+    for b in (sph, ell, cyl):
+        assert np.array_equal(b.wrapped, np.isin(b.code, (W.WRAPPED, W.MANDATORY)))
+
+
 def test_cylinder_long_wrap_rule():
     # both points on the inactive side, clockwise signed angle: OpenSim 4.6 goes round 1 + turns
     p, s = np.array([[0.0018, 0.0401, 0.0341]]), np.array([[0.0066, 0.0674, -0.0097]])
@@ -381,6 +411,14 @@ def test_opensim_cylinder_two_wraps_is_geodesic(harness):
     rng = np.random.default_rng(13)
     p, s, Lo, Lm = harness.compare("cylinder", (0.0197, 0.101), "all", 150, rng, method="geodesic", extra_wrap=True)
     assert np.abs(Lo - Lm).max() < 1e-5
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("quadrant", ["all", "-y", "+x"])
+def test_opensim_cylinder_two_wraps_iterated(harness, quadrant):
+    rng = np.random.default_rng(15)
+    p, s, Lo, Lm = harness.compare("cylinder", (0.0197, 0.101), quadrant, 150, rng, method="iterated", extra_wrap=True)
+    assert np.abs(Lo - Lm).max() < 1e-9
 
 
 @pytest.mark.opensim
