@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from shoulder_pin.errors import PostureError
@@ -79,8 +80,9 @@ def euler_from_matrix(sequence: str, R: np.ndarray, *, degrees: bool = False) ->
 
 
 def quaternion_from_matrix(R: np.ndarray, *, scalar_first: bool = False) -> np.ndarray:
-    """Unit quaternion of ``R`` (``(x, y, z, w)`` unless ``scalar_first``), with w ≥ 0."""
-    q = Rotation.from_matrix(R).as_quat()
+    """Unit quaternion of ``R`` (``(x, y, z, w)`` unless ``scalar_first``), with w ≥ 0 (Eigen, via Pinocchio)."""
+    q = np.array(pin.Quaternion(np.asarray(R, dtype=float)).coeffs())
+    q /= np.linalg.norm(q)
     if q[3] < 0:
         q = -q
     return np.array([q[3], q[0], q[1], q[2]]) if scalar_first else q
