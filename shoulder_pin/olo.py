@@ -26,7 +26,7 @@ from shoulder_pin.model import BODIES, Model
 from shoulder_pin.olo_curves import OLOResult, circular_mean_deg, circular_regression, circular_spread_deg, \
     optimal_load_orientation_curve
 from shoulder_pin.posture import Posture, forward_kinematics
-from shoulder_pin.solvers import ProxQPSolver
+from shoulder_pin.solvers import ProxQPSolver, QPProblem
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
 
 __all__ = [
@@ -119,17 +119,19 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     phi = np.arange(0.0, 360.0, step_deg)
     dirs = load_directions(u, e_ref, phi)
     g = float(np.linalg.norm(model.gravity))
-    qp = problem.qp
+    qp = _with_load_unknowns(problem.qp, db, du)
     fast = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS)
     fast.setup(qp)
     sl = problem.slices["a"]
     out = []
+    fast.solve(warm_start=False)  # the unloaded pose: a cold, reproducible start of the chain
+    b = np.array(qp.b)
     for mass in masses:
         acts = np.zeros((len(phi), model.n_muscles))
         status, worst = [], 0.0
         for k, d in enumerate(dirs):
-            f = mass * g * d
-            fast.update(b=qp.b + db @ f, u=qp.u + du @ f if qp.n_in else None)
+            b[-3:] = mass * g * d  # only the rows s = f change
+            fast.update(b=b)
             res = fast.solve(warm_start=True)
             acts[k] = np.clip(res.x[sl], 0.0, 1.0)
             status.append(res.status)
@@ -137,6 +139,24 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
                 worst = max(worst, res.primal_residual)
         out.append(OrientationSweep(phi, acts, tuple(status), mass, dirs, elbow, u, e_ref, worst, model.muscle_names))
     return out
+
+
+def _with_load_unknowns(qp: QPProblem, db: np.ndarray, du: np.ndarray) -> QPProblem:
+    """The pose's QP with the elbow force ``s`` (3 unknowns, thorax frame [N]) fixed by rows ``s = f``.
+
+    Moment balance ``A x = b0 + db f`` becomes ``A x − db s = b0`` and the cone ``C x ≤ u0 + du f`` becomes
+    ``C x − du s ≤ u0``: along a sweep only the last three entries of ``b`` change. (ProxSuite 0.8's
+    warm-started solves after an update of ``u`` are not reproducible run to run; after ``b`` they are.)
+    """
+    n, k = qp.n, qp.n_eq
+    H = np.zeros((n + 3, n + 3))
+    H[:n, :n] = qp.H
+    A = np.zeros((k + 3, n + 3))
+    A[:k, :n], A[:k, n:] = qp.A, -db
+    A[k:, n:] = np.eye(3)
+    C = np.hstack([qp.C, -du]) if qp.n_in else np.zeros((0, n + 3))
+    return QPProblem.build(H, np.append(qp.g, np.zeros(3)), A=A, b=np.append(qp.b, np.zeros(3)), C=C, l=qp.l, u=qp.u,
+                           lb=np.append(qp.lb, np.full(3, -np.inf)), ub=np.append(qp.ub, np.full(3, np.inf)))
 
 
 def orientation_sweep(model: Model, posture: Posture, mass_kg: float, step_deg: float = 1.0,

@@ -29,11 +29,11 @@ def _json(obj: Any) -> str:
 def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float], muscles: Sequence[str],
                masses: Sequence[float], out_dir: str | Path, *, step_deg: float = 1.0, resume: bool = False,
                plane: float = 0.0, plots: bool = True, progress: Callable[[int], None] | None = None,
-               **options: Any) -> dict[str, Any]:
+               workers: int = 1, **options: Any) -> dict[str, Any]:
     """Per muscle and posture: OLO, regions, max activation, validity; the cluster fit; CSV/JSON/PNG."""
     out = Path(out_dir)
     study = run_olo_study(model, postures, masses, step_deg=step_deg, out_dir=out, resume=resume,
-                          progress=progress, **options)
+                          workers=workers, progress=progress, **options)
     x = np.asarray(elevations, dtype=float)
     report: dict[str, Any] = {"plane_deg": plane, "masses_kg": list(study.masses), "step_deg": step_deg,
                               "phi_reference": "humerus X axis projected normal to the long axis (GH → elbow); "

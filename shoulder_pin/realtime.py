@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -25,6 +24,7 @@ import numpy as np
 from shoulder_pin.errors import ShoulderPinError
 from shoulder_pin.loads import Load, PointForce
 from shoulder_pin.model import Model
+from shoulder_pin.parallel import chunk_size, model_pool, worker_model
 from shoulder_pin.olo import curve_olo, group_activation, load_directions, load_frame, sweep_many
 from shoulder_pin.posture import Posture, posture_from_isb, posture_from_q, posture_from_revolute, posture_from_rotations
 from shoulder_pin.solvers import ProxQPSolver
@@ -155,20 +155,10 @@ class RealtimeSolver:
         return out
 
 
-_WORKER_MODEL: Model | None = None
-
-
-def _worker_init(urdf: str, muscles: str, body_mass: float) -> None:
-    global _WORKER_MODEL
-    from shoulder_pin.shoulder import load_model
-
-    _WORKER_MODEL = load_model(urdf, muscles=muscles, body_mass=body_mass)
-
-
 def _worker_solve(args: tuple[np.ndarray, Sequence[Load], dict[str, Any]]) -> Any:
     q, loads, options = args
-    assert _WORKER_MODEL is not None
-    return solve(_WORKER_MODEL, posture_from_q(q, _WORKER_MODEL), loads, **options)
+    model = worker_model()
+    return solve(model, posture_from_q(q, model), loads, **options)
 
 
 def solve_batch(model: Model, postures: Sequence[Posture], loads: Sequence[Load] = (), *, workers: int | None = None,
@@ -181,6 +171,5 @@ def solve_batch(model: Model, postures: Sequence[Posture], loads: Sequence[Load]
     if n <= 1 or len(postures) < 2:
         return [solve(model, p, loads, **options) for p in postures]
     jobs = [(p.q, tuple(loads), dict(options)) for p in postures]
-    with ProcessPoolExecutor(max_workers=n, initializer=_worker_init,
-                             initargs=(str(model.urdf_path), str(model.muscles_path), model.body_mass)) as pool:
-        return list(pool.map(_worker_solve, jobs, chunksize=max(1, len(jobs) // (4 * n))))
+    with model_pool(model, n) as pool:
+        return list(pool.map(_worker_solve, jobs, chunksize=chunk_size(len(jobs), n)))

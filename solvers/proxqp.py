@@ -206,6 +206,7 @@ class ProxQPSolver:
         s.initial_guess = _WARM  # must precede init (see the module docstring)
         self._data: dict[str, FloatArray] | None = None
         self._solved_since_init = False
+        self._ever_solved = False
 
     @property
     def dense_backend(self) -> str:
@@ -320,6 +321,10 @@ class ProxQPSolver:
         """
         self._require_data()
         qp = self._qp
+        if warm_start is True and not self._ever_solved:
+            # nothing to start from yet: ProxSuite's warm mode would read an uninitialised previous
+            # result (seen as run-to-run differences of 1e-9 in a warm-started chain)
+            warm_start = False
         if warm_start is not True:
             if isinstance(warm_start, QPResult):
                 self._start_from(warm_start)
@@ -331,6 +336,7 @@ class ProxQPSolver:
         t0 = time.perf_counter()
         qp.solve()
         self._solved_since_init = True
+        self._ever_solved = True
         if (warm_start is not False and self.options.retry_cold
                 and _STATUS.get(self._info.status, "error") != "optimal"):
             qp.settings.initial_guess = _COLD

@@ -93,3 +93,13 @@ def test_resume_refuses_another_study(model, tmp_path):
     run_olo_study(model, postures, [1.0], step_deg=90, out_dir=tmp_path)
     with pytest.raises(StudyError, match="another study"):
         run_olo_study(model, postures, [2.0], step_deg=90, out_dir=tmp_path, resume=True)
+
+
+def test_study_with_workers_equals_serial(model, tmp_path):
+    postures = [model.rhythm_posture(e, 0) for e in (30, 45, 60)]
+    serial = run_olo_study(model, postures, [1.0, 2.0], step_deg=30)
+    parallel = run_olo_study(model, postures, [1.0, 2.0], step_deg=30, workers=2, out_dir=tmp_path)
+    # separate processes can round differently (e.g. BLAS summation order), and a warm-started chain
+    # then converges to a slightly different point within the solver tolerance: SWEEP_TOL as above
+    np.testing.assert_allclose(parallel.activations, serial.activations, rtol=0, atol=SWEEP_TOL)
+    assert len(list((tmp_path / "checkpoints").glob("posture_*.npz"))) == 3
