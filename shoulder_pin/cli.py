@@ -282,7 +282,7 @@ def cmd_olo(args: argparse.Namespace) -> int:
     masses = _range(args.masses, "--masses")
     with tqdm(total=len(postures), desc="olo study", unit="posture", disable=args.quiet, file=sys.stderr) as bar:
         report = olo_report(model, postures, els, muscles, masses, args.out, step_deg=args.phi_step,
-                            resume=args.resume, plane=args.plane, plots=not args.no_plots,
+                            resume=args.resume, plane=args.plane, plots=not args.no_plots, workers=args.workers,
                             progress=lambda k: bar.update(k - bar.n), gh_stability="none" if args.no_gh_stability else "kian2019")
     print(f"wrote {args.out}/olo.json, olo_table.csv and plots: {len(muscles)} muscles × {len(postures)} postures × "
           f"{len(masses)} loads × {int(round(360 / args.phi_step))} orientations (resumed {report['resumed_postures']})")
@@ -433,6 +433,7 @@ def _parser() -> argparse.ArgumentParser:
     who.add_argument("--all-muscles", action="store_true")
     p.add_argument("--masses", default="0.5:6.0:0.5", help="load magnitudes START:STOP:STEP [kg]")
     p.add_argument("--resume", action="store_true", help="reuse the finished postures in --out/checkpoints")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     study_args(p)
 
     p = add("train", cmd_train, "mean activation per muscle: weight lifting against OLO loading")
@@ -447,8 +448,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
     from shoulder_pin.emg import add_cli as add_compare_emg
+    from shoulder_pin.viz.cli import add_cli as add_view  # meshcat is imported only when `view` runs
 
     add_compare_emg(sub)
+    add_view(sub)
 
     p = add("import-osim", cmd_import_osim, "convert an OpenSim thoracoscapular model to URDF + YAML", model=False)
     p.add_argument("file", help="the .osim file")
