@@ -304,7 +304,6 @@ def opensim_gh_coordinates(model: Model, posture: Posture) -> tuple[np.ndarray, 
         ``(q, dq_domega)``: the three angles, and the 3×3 matrix mapping the humerus angular velocity
         relative to the scapula (humerus frame) to their rates.
     """
-    coords = ("plane_elv", "shoulder_elv", "axial_rot")
     axes = [np.asarray(a, dtype=float) for a in model.coordinates["shoulder_elv"]["axes"]]
     a1, a2, a3 = axes
     if not (np.allclose(a1, [0, 1, 0]) and np.allclose(a2, [-1, 0, 0])):

@@ -43,7 +43,7 @@ from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths, point_f
 from shoulder_pin.paths import PATH_MODES, MusclePaths, compute_paths
 from shoulder_pin.posture import Posture, forward_kinematics
 from shoulder_pin.rhythm import contact_ellipsoid_scales
-from shoulder_pin.solvers import ProxQPSolver, QPProblem, QPResult, solve_lp, solve_qp
+from shoulder_pin.solvers import QPProblem, QPResult, solve_lp, solve_qp
 
 __all__ = [
     "CRITERIA",
@@ -358,7 +358,7 @@ def _muscle_subtree_forces(paths: MusclePaths, m: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _status_and_x(problem: StaticProblem, solver: str, prox: ProxQPSolver | None, **solver_options: Any) -> tuple[QPResult, np.ndarray]:
+def _status_and_x(problem: StaticProblem, solver: str, **solver_options: Any) -> tuple[QPResult, np.ndarray]:
     o = problem.options
     if o.criterion in LP_CRITERIA:
         qp = problem.qp
@@ -378,11 +378,6 @@ def _status_and_x(problem: StaticProblem, solver: str, prox: ProxQPSolver | None
         b_ub = qp.u if qp.n_in else None
         res = solve_lp(problem.lp_cost, qp.A, qp.b, A_ub, b_ub, (qp.lb, qp.ub))
         return res, res.x
-    if solver == "proxqp" and prox is not None:
-        if not prox.ready:
-            prox.setup(problem.qp)
-        res = prox.solve()
-        return res, res.x
     if solver == "proxqp":
         for key, value in PROXQP_DEFAULTS.items():
             solver_options.setdefault(key, value)
@@ -394,7 +389,7 @@ def solve_problem(model: Model, problem: StaticProblem, *, solver: str = "proxqp
                   **solver_options: Any) -> StaticSolution:
     """Solve a built problem and compute every output (reactions, residuals, diagnosis if infeasible)."""
     t0 = time.perf_counter()
-    res, x = _status_and_x(problem, solver, None, **solver_options)
+    res, x = _status_and_x(problem, solver, **solver_options)
     elapsed = time.perf_counter() - t0
     return _solution(model, problem, res, x, elapsed, diagnose)
 
