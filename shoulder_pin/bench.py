@@ -23,6 +23,7 @@ from shoulder_pin.paths import compute_paths
 from shoulder_pin.posture import forward_kinematics
 from shoulder_pin.solvers import ProxQPSolver
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
+from shoulder_pin.study import run_olo_study
 
 __all__ = ["machine_info", "percentiles_us", "run_benchmarks", "trajectory"]
 
@@ -71,8 +72,8 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
 
     Returns the ``shoulder-pin bench --json`` object: ``machine``, ``stages`` {stage: p50/p99/max µs},
     ``end_to_end_us``, ``qp_solve_us`` (warm re-solve after a right-hand-side change), ``olo_ms``
-    (one 1° sweep, one magnitude), ``olo_study_s`` (61 postures × 12 magnitudes × 360 orientations:
-    measured when ``study`` else extrapolated from 2 postures) and ``olo_study_measured``.
+    (one 1° sweep, one magnitude), ``olo_study_s`` (61 postures × 12 magnitudes × 360 orientations on
+    all CPUs: measured when ``study`` else extrapolated from every 8th posture) and ``olo_study_measured``.
     """
     say = progress or (lambda s: None)
     postures = trajectory(model, n)
@@ -121,10 +122,10 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     say("olo study")
     masses = list(np.arange(0.5, 6.01, 0.5))
     study_postures = [model.rhythm_posture(e, 0.0) for e in np.arange(20.0, 80.01, 1.0)]
+    workers = os.cpu_count() or 1
+    sample = study_postures if study else study_postures[:: max(1, len(study_postures) // (4 * workers))]
     t0 = time.perf_counter()
-    sample = study_postures if study else study_postures[:2]
-    for p in sample:
-        sweep_many(model, p, masses)
+    run_olo_study(model, sample, masses, workers=workers)
     elapsed = time.perf_counter() - t0
     study_s = elapsed if study else elapsed * len(study_postures) / len(sample)
     e2e = stages["end_to_end"]
@@ -137,4 +138,5 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
         "olo_ms": olo_ms,
         "olo_study_s": float(study_s),
         "olo_study_measured": bool(study),
+        "olo_study_workers": workers,
     }

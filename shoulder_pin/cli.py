@@ -338,7 +338,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(f"warm QP re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
     o = out["olo_ms"]
     print(f"OLO sweep (360 orientations, one load): p50 {o['p50']:.1f} ms, max {o['max']:.1f} ms")
-    kind = "measured" if out["olo_study_measured"] else "extrapolated from 2 postures"
+    kind = ("measured" if out["olo_study_measured"] else "extrapolated from a sample") + f", {out['olo_study_workers']} workers"
     print(f"paper's OLO study (61 postures × 12 loads × 360): {out['olo_study_s']:.1f} s ({kind})")
     return 0
 
@@ -433,7 +433,8 @@ def _parser() -> argparse.ArgumentParser:
     who.add_argument("--all-muscles", action="store_true")
     p.add_argument("--masses", default="0.5:6.0:0.5", help="load magnitudes START:STOP:STEP [kg]")
     p.add_argument("--resume", action="store_true", help="reuse the finished postures in --out/checkpoints")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: the number of CPUs)")
     study_args(p)
 
     p = add("train", cmd_train, "mean activation per muscle: weight lifting against OLO loading")

@@ -26,7 +26,7 @@ from shoulder_pin.model import BODIES, Model
 from shoulder_pin.olo_curves import OLOResult, circular_mean_deg, circular_regression, circular_spread_deg, \
     optimal_load_orientation_curve
 from shoulder_pin.posture import Posture, forward_kinematics
-from shoulder_pin.solvers import ProxQPSolver, QPProblem
+from shoulder_pin.solvers import QPProblem, RhsContinuation
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
 
 __all__ = [
@@ -120,19 +120,16 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     dirs = load_directions(u, e_ref, phi)
     g = float(np.linalg.norm(model.gravity))
     qp = _with_load_unknowns(problem.qp, db, du)
-    fast = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS)
-    fast.setup(qp)
+    walk = RhsContinuation(qp, **PROXQP_DEFAULTS)  # active-set walk, ProxSuite when the active set changes
     sl = problem.slices["a"]
     out = []
-    fast.solve(warm_start=False)  # the unloaded pose: a cold, reproducible start of the chain
     b = np.array(qp.b)
     for mass in masses:
         acts = np.zeros((len(phi), model.n_muscles))
         status, worst = [], 0.0
         for k, d in enumerate(dirs):
             b[-3:] = mass * g * d  # only the rows s = f change
-            fast.update(b=b)
-            res = fast.solve(warm_start=True)
+            res = walk.solve(b)
             acts[k] = np.clip(res.x[sl], 0.0, 1.0)
             status.append(res.status)
             if res.status == "optimal":

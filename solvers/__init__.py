@@ -20,11 +20,13 @@ Multipliers follow ProxSuite's convention ``Hx + g + Aᵀy + Cᵀz + z_box = 0``
 """
 
 from shoulder_pin.solvers.generic import available_solvers, solve_qp
+from shoulder_pin.solvers.parametric import ContinuationResult, RhsContinuation
 from shoulder_pin.solvers.linear import LP_TOL, largest_feasible_scale, solve_lp, solve_lp_problem, solve_minmax
 from shoulder_pin.solvers.problem import STATUSES, QPProblem, QPResult, kkt_residuals
 from shoulder_pin.solvers.proxqp import DENSE_BACKENDS, HESSIAN_TYPES, ProxQPOptions, ProxQPSolver
 
 __all__ = [
+    "ContinuationResult",
     "DENSE_BACKENDS",
     "HESSIAN_TYPES",
     "LP_TOL",
@@ -32,6 +34,7 @@ __all__ = [
     "ProxQPSolver",
     "QPProblem",
     "QPResult",
+    "RhsContinuation",
     "STATUSES",
     "available_solvers",
     "kkt_residuals",

@@ -537,3 +537,26 @@ def test_update_before_first_solve_does_not_crash_and_is_applied():
     cold = solve_qp(problem.replace(b=[2.0], u=[0.25]), "quadprog")
     assert warm.status == "optimal"
     np.testing.assert_allclose(warm.x, cold.x, atol=1e-7)
+
+
+def test_rhs_continuation_equals_independent_solves():
+    """The active-set walk returns the QP optimum for each b (checked against quadprog)."""
+    import numpy as np
+
+    from shoulder_pin.solvers import QPProblem, RhsContinuation, solve_qp
+
+    rng = np.random.default_rng(3)
+    n, k, m_in = 12, 3, 4
+    H = np.diag(rng.uniform(0.5, 2.0, n))
+    A = rng.normal(size=(k, n))
+    C = rng.normal(size=(m_in, n))
+    x0 = rng.uniform(0.2, 0.8, n)
+    problem = QPProblem.build(H, rng.normal(size=n), A=A, b=A @ x0, C=C, u=C @ x0 + 0.3, lb=0.0, ub=1.0)
+    walk = RhsContinuation(problem)
+    for t in np.linspace(0, 2 * np.pi, 60):
+        b = A @ (x0 + 0.25 * np.sin(t + np.arange(n)))
+        got = walk.solve(b)
+        ref = solve_qp(problem.replace(b=b), "quadprog")
+        assert got.status == ref.status == "optimal"
+        np.testing.assert_allclose(got.x, ref.x, atol=1e-7)
+    assert walk.n_fallbacks < walk.n_solves  # the walk reused active sets
