@@ -21,6 +21,7 @@ from shoulder_pin.moment_arms import moment_arms_from_paths
 from shoulder_pin.olo import sweep_many
 from shoulder_pin.paths import compute_paths
 from shoulder_pin.posture import forward_kinematics
+from shoulder_pin.realtime import RealtimeSolver
 from shoulder_pin.solvers import ProxQPSolver
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
 from shoulder_pin.study import run_olo_study
@@ -63,6 +64,34 @@ def _time(fn: Callable[[Any], Any], items: list) -> list[float]:
         t0 = time.perf_counter()
         fn(item)
         out.append(time.perf_counter() - t0)
+    return out
+
+
+def _walk_resolve_us(model: Model, posture: Any) -> dict[str, float]:
+    """Re-solve after a change of b along a 1° load-orientation sweep (2 kg at the elbow), by the
+    active-set walk (ProxSuite when the active set changes): p50 / p99 / max [µs], fallback share."""
+    from shoulder_pin.loads import generalized_force
+    from shoulder_pin.model import BODIES
+    from shoulder_pin.olo import _with_load_unknowns, load_directions, load_frame
+    from shoulder_pin.solvers import RhsContinuation
+
+    problem = build_problem(model, posture, (), StaticsOptions())
+    data = forward_kinematics(model, posture)
+    elbow, u, e_ref = load_frame(model, posture)
+    Jt = np.column_stack([generalized_force(model, data, BODIES.index("humerus"), elbow, e, np.zeros(3))
+                          for e in np.eye(3)])
+    qp = _with_load_unknowns(problem.qp, -problem.row_selection @ Jt, -problem.cone_rows)
+    walk = RhsContinuation(qp, **PROXQP_DEFAULTS)
+    b = np.array(qp.b)
+    g = float(np.linalg.norm(model.gravity))
+    times = []
+    for d in load_directions(u, e_ref, np.arange(0.0, 720.0, 1.0)):  # two turns: the second is timed warm
+        b[-3:] = 2.0 * g * d
+        t0 = time.perf_counter()
+        walk.solve(b)
+        times.append(time.perf_counter() - t0)
+    out = percentiles_us(times[360:])
+    out["fallback_share"] = walk.n_fallbacks / walk.n_solves
     return out
 
 
@@ -115,6 +144,12 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
         fast.solve(warm_start=True)
 
     qp_solve = percentiles_us(_time(resolve, bs))
+    say("active-set walk")
+    walk_us = _walk_resolve_us(model, postures[len(postures) // 2])
+    say("real-time olo")
+    rt = RealtimeSolver(model)
+    rt.solve(postures[len(postures) // 4], loads)
+    rt_olo = [t * 1e3 for t in _time(lambda _: rt.olo("DeltoideusScapula_M", 2.0, step_deg=5.0), list(range(olo_repeats)))]
     say("olo sweep")
     mid = postures[len(postures) // 4]
     olo = [t * 1e3 for t in _time(lambda _: sweep_many(model, mid, [2.0]), list(range(olo_repeats)))]
@@ -135,6 +170,8 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
         "stages": stages,
         "end_to_end_us": {"p50": e2e["p50_us"], "p99": e2e["p99_us"], "max": e2e["max_us"]},
         "qp_solve_us": {"p50": qp_solve["p50_us"], "p99": qp_solve["p99_us"], "max": qp_solve["max_us"]},
+        "qp_resolve_walk_us": walk_us,
+        "realtime_olo_ms": {"p50": float(np.percentile(rt_olo, 50)), "max": float(max(rt_olo)), "step_deg": 5.0},
         "olo_ms": olo_ms,
         "olo_study_s": float(study_s),
         "olo_study_measured": bool(study),

@@ -336,6 +336,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"{name:<14}{st['p50_us']:11.1f}{st['p99_us']:11.1f}{st['max_us']:11.1f}")
     q = out["qp_solve_us"]
     print(f"warm QP re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
+    w = out["qp_resolve_walk_us"]
+    print(f"re-solve along a 1° load sweep (active-set walk, ProxSuite on {100 * w['fallback_share']:.0f} % of steps): "
+          f"p50 {w['p50_us']:.1f} µs, p99 {w['p99_us']:.1f} µs")
+    r = out["realtime_olo_ms"]
+    print(f"RealtimeSolver.olo at {r['step_deg']:g}° steps: p50 {r['p50']:.1f} ms")
     o = out["olo_ms"]
     print(f"OLO sweep (360 orientations, one load): p50 {o['p50']:.1f} ms, max {o['max']:.1f} ms")
     kind = ("measured" if out["olo_study_measured"] else "extrapolated from a sample") + f", {out['olo_study_workers']} workers"

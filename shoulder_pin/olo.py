@@ -98,9 +98,15 @@ def load_directions(u: np.ndarray, e_ref: np.ndarray, phi_deg: np.ndarray) -> np
 
 
 def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_deg: float = 1.0,
-               **options: Any) -> list[OrientationSweep]:
-    """Orientation sweeps at one posture for several load magnitudes, sharing one QP set-up."""
-    if not (np.isfinite(step_deg) and 0 < step_deg <= 90 and abs(360.0 / step_deg - round(360.0 / step_deg)) < 1e-9):
+               phi_deg: Sequence[float] | None = None, paths: Any = None, **options: Any) -> list[OrientationSweep]:
+    """Orientation sweeps at one posture for several load magnitudes, sharing one QP set-up.
+
+    ``phi_deg`` gives explicit orientations [deg] instead of the full circle at ``step_deg`` (e.g. a
+    local refinement); OLO detection needs a full, evenly spaced circle. ``paths``: the posture's
+    already computed :class:`~shoulder_pin.paths.MusclePaths` (e.g. from the same control tick).
+    """
+    if phi_deg is None and not (np.isfinite(step_deg) and 0 < step_deg <= 90
+                                and abs(360.0 / step_deg - round(360.0 / step_deg)) < 1e-9):
         raise ShoulderPinError(f"step_deg must divide 360 and lie in (0, 90], got {step_deg}")
     masses = [float(m) for m in masses]
     if not all(np.isfinite(m) and m >= 0 for m in masses):
@@ -108,7 +114,7 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     if "gh_stability" in options and isinstance(options["gh_stability"], bool):
         options["gh_stability"] = "kian2019" if options["gh_stability"] else "none"
     opts = StaticsOptions(**options)
-    problem = build_problem(model, posture, (), opts)
+    problem = build_problem(model, posture, (), opts, paths=paths)
     data = forward_kinematics(model, posture)
     elbow, u, e_ref = load_frame(model, posture)
     # sensitivity of the right-hand sides to a force f at the elbow (linear in f)
@@ -116,7 +122,9 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
     db = -problem.row_selection @ Jt  # (k_eq, 3)
     du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
-    phi = np.arange(0.0, 360.0, step_deg)
+    phi = np.arange(0.0, 360.0, step_deg) if phi_deg is None else np.asarray(phi_deg, dtype=float) % 360.0
+    if not np.all(np.isfinite(phi)):
+        raise ShoulderPinError("phi_deg must be finite")
     dirs = load_directions(u, e_ref, phi)
     g = float(np.linalg.norm(model.gravity))
     qp = _with_load_unknowns(problem.qp, db, du)
