@@ -232,7 +232,7 @@ def test_olo_arrows_from_a_sweep_and_a_cluster(model, posture):
     assert abs(arrow.direction @ sweep.long_axis) < 1e-12 and np.isclose(np.linalg.norm(arrow.direction), 1.0)
     assert overlays.olo_arrows((sweep, res.olo_deg))[0].direction == pytest.approx(arrow.direction)
     items = overlays.olo_items([arrow])
-    assert np.allclose(items[0].color, colors.OLO) and len(items) == 2  # arrow + ring of orientations
+    assert np.allclose(items[0].color, colors.OLO) and len(items) == 3  # arrow, ring of orientations, φ = 0 spoke
     cluster = olo_cluster(model, [posture, model.rhythm_posture(80, 30)], "DLTa", masses=[1.0], step_deg=10)
     assert len(overlays.olo_arrows(cluster)) == int(np.isfinite(cluster.arrows_direction[:, 0]).sum())
     assert overlays.olo_arrows(None) == []
@@ -660,3 +660,16 @@ def test_browser_renders_the_live_server(viewer, model, posture, solution, tmp_p
                     f"--user-data-dir={tmp_path / 'profile'}", "--window-size=900,700", "--virtual-time-budget=8000",
                     f"--screenshot={png}", viewer.url()], capture_output=True, timeout=120, check=True)
     _assert_scene_drawn(mpimg.imread(png)[..., :3].astype(float), solution, 2000)
+
+
+def test_olo_arrow_draws_the_phi_zero_reference(model):
+    from shoulder_pin.olo import orientation_sweep
+    from shoulder_pin.viz import overlays
+
+    p = model.rhythm_posture(60, 30)
+    sweep = orientation_sweep(model, p, 2.0, step_deg=30)
+    arrows = overlays.olo_arrows((sweep, 45.0))
+    assert arrows[0].reference is not None
+    np.testing.assert_allclose(arrows[0].reference, sweep.reference)
+    items = overlays.olo_items(arrows)
+    assert any(it.color == overlays.REFERENCE_COLOR for it in items)

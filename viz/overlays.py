@@ -34,12 +34,15 @@ class OLOArrow:
     """An optimal-load-orientation arrow: a unit ``direction`` at ``origin`` (thorax frame [m]).
 
     ``long_axis`` (optional): the humerus long axis, normal to the plane of load orientations, drawn as a ring.
+    ``reference`` (optional): the φ = 0 direction on that ring (see :mod:`shoulder_pin.olo`), drawn as a
+    short dark spoke; φ grows right-handed about ``long_axis``.
     """
 
     origin: np.ndarray
     direction: np.ndarray
     long_axis: np.ndarray | None = None
     label: str = ""
+    reference: np.ndarray | None = None
 
 
 def _obstacle_pose(ob: Obstacle, R_body: np.ndarray, o_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -156,6 +159,10 @@ def force_items(points_forces: Sequence[tuple[np.ndarray, np.ndarray]], scale: f
     return out
 
 
+#: colour of the φ = 0 reference spoke (dark grey)
+REFERENCE_COLOR = (0.15, 0.15, 0.15)
+
+
 def olo_arrows(olo: Any) -> list[OLOArrow]:
     """Normalize the ``olo=`` argument of the viewer to a list of :class:`OLOArrow`.
 
@@ -177,7 +184,7 @@ def olo_arrows(olo: Any) -> list[OLOArrow]:
         if phi is None or not np.isfinite(float(phi)):
             return []
         d = load_directions(sweep.long_axis, sweep.reference, np.array([float(phi)]))[0]
-        return [OLOArrow(sweep.elbow_point, d, sweep.long_axis, f"{float(phi):.0f}°")]
+        return [OLOArrow(sweep.elbow_point, d, sweep.long_axis, f"{float(phi):.0f}°", sweep.reference)]
     if isinstance(olo, (list, tuple)) and all(isinstance(a, OLOArrow) for a in olo):
         return list(olo)
     raise TypeError("olo must be None, an OLOArrow (or a list of them), an OLOCluster, or a pair "
@@ -193,6 +200,10 @@ def olo_items(arrows: Sequence[OLOArrow], length: float = 0.09) -> list[SceneIte
         if a.long_axis is not None:
             out.append(SceneItem(ring_mesh(a.origin, a.long_axis, 0.6 * length, 0.0012), (0.55, 0.25, 0.55),
                                  opacity=0.8))
+        if a.reference is not None:  # the φ = 0 spoke of the ring
+            ref = np.asarray(a.reference, float)
+            out.append(SceneItem(arrow_mesh(a.origin, 0.6 * length * ref / np.linalg.norm(ref), 0.0015),
+                                 REFERENCE_COLOR))
     return out
 
 
