@@ -19,31 +19,25 @@ Printed per configuration: p50 / p99 wall time [µs] of
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from proxsuite import proxqp
 
 from shoulder_pin.solvers import ProxQPSolver, QPProblem
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from qp_problems import shoulder_shaped_problem  # noqa: E402  (the suite's known-answer problems)
+
 
 def shoulder_like(seed: int, n_in: int, n_eq: int = 9) -> tuple[QPProblem, list[np.ndarray]]:
-    """The QP and a 360-step sweep of right-hand sides that stay feasible."""
-    rng = np.random.default_rng(seed)
-    n = 35
-    H = np.diag(rng.uniform(0.5, 2.0, n))
-    g = rng.normal(scale=0.2, size=n)
-    A = rng.normal(size=(n_eq, n))
-    x0 = np.concatenate([rng.uniform(0.3, 0.6, 33), rng.uniform(1.0, 2.0, 2)])
-    d = rng.uniform(-0.2, 0.2, size=(2, n))
-    C = rng.normal(size=(n_in, n))
-    spread = np.abs(C) @ np.full(n, 0.3)
-    l = C @ x0 - spread - rng.uniform(0.0, 0.5, n_in)  # noqa: E741
-    u = C @ x0 + spread + rng.uniform(0.0, 0.5, n_in)
-    lb, ub = np.zeros(n), np.concatenate([np.ones(33), np.full(2, np.inf)])
+    """The test suite's shoulder-shaped QP and a 360-step sweep of right-hand sides that stay feasible."""
+    problem, x0, d = shoulder_shaped_problem(seed=seed, n_eq=n_eq, n_in=n_in)
     phis = np.deg2rad(np.arange(360))
-    sweep = [A @ (x0 + np.cos(p) * d[0] + np.sin(p) * d[1]) for p in phis]
-    return QPProblem(H, g, A, sweep[0], C, l, u, lb, ub), sweep
+    sweep = [problem.A @ (x0 + np.cos(p) * d[0] + np.sin(p) * d[1]) for p in phis]
+    return problem.replace(b=sweep[0]), sweep
 
 
 def pct(samples_ns: list[int]) -> str:
