@@ -111,8 +111,6 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     masses = [float(m) for m in masses]
     if not all(np.isfinite(m) and m >= 0 for m in masses):
         raise ShoulderPinError(f"masses must be finite and ≥ 0 kg, got {masses}")
-    if "gh_stability" in options and isinstance(options["gh_stability"], bool):
-        options["gh_stability"] = "kian2019" if options["gh_stability"] else "none"
     opts = StaticsOptions(**options)
     problem = build_problem(model, posture, (), opts, paths=paths)
     data = forward_kinematics(model, posture)

@@ -63,9 +63,8 @@ class RealtimeSolver:
                  max_iter: int = 200, threads: int = 1, **options: Any):
         if threads != 1:
             raise ShoulderPinError(f"threads={threads}: only threads=1 is supported")
-        cone = "kian2019" if gh_stability is True else ("none" if gh_stability is False else gh_stability)
         self.model = model
-        self.options = StaticsOptions(criterion=criterion, gh_stability=cone, **options)
+        self.options = StaticsOptions(criterion=criterion, gh_stability=gh_stability, **options)
         if self.options.criterion in ("stress1", "minmax"):
             raise ShoulderPinError("the real-time solver runs the QP criteria: stress2, volume_stress2, activation2")
         m = model.n_muscles

@@ -76,7 +76,7 @@ class StaticsOptions:
 
     criterion: str = "stress2"
     weights: Any = None  # None, or {muscle name or alias: weight}, or an (m,) array
-    gh_stability: str = "kian2019"  # a cone of shoulder_pin.glenoid.GH_CONES, or "none"
+    gh_stability: str | bool = "kian2019"  # a cone of shoulder_pin.glenoid.GH_CONES, "none"; True/False accepted
     cone_facets: int = 16
     sc_axial: str = "free"
     sc_ligament_limit: float = 2.0  # [N·m]
@@ -88,6 +88,8 @@ class StaticsOptions:
     path_mode: str = "opensim"  # shoulder_pin.paths.PATH_MODES
 
     def __post_init__(self) -> None:
+        if isinstance(self.gh_stability, bool):  # True = the default cone, False = none
+            object.__setattr__(self, "gh_stability", "kian2019" if self.gh_stability else "none")
         if self.criterion not in CRITERIA:
             raise UnknownNameError("criterion", self.criterion, CRITERIA)
         if self.gh_stability not in GH_CONES:
@@ -492,8 +494,7 @@ def solve(model: Model, posture: Posture, loads: Sequence[Load] = (), *, criteri
         velocity, acceleration: (11,) generalized velocity and acceleration for inertial torques.
         **options: further :class:`StaticsOptions` fields (weights, sc_axial, reserves, …).
     """
-    cone = "kian2019" if gh_stability is True else ("none" if gh_stability is False else gh_stability)
     solver_options = {k: options.pop(k) for k in list(options) if k not in StaticsOptions.__dataclass_fields__}
-    opts = StaticsOptions(criterion=criterion, gh_stability=cone, **options)
+    opts = StaticsOptions(criterion=criterion, gh_stability=gh_stability, **options)
     problem = build_problem(model, posture, loads, opts, velocity=velocity, acceleration=acceleration)
     return solve_problem(model, problem, solver=solver, **solver_options)

@@ -115,8 +115,6 @@ def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[
         **options: :class:`~shoulder_pin.statics.StaticsOptions` fields and ``gh_stability``.
     """
     per_pose = len(loads) == len(postures) and len(loads) > 0 and all(isinstance(x, (list, tuple)) for x in loads)
-    if "gh_stability" in options and isinstance(options["gh_stability"], bool):
-        options["gh_stability"] = "kian2019" if options["gh_stability"] else "none"
     opts = StaticsOptions(**options)
     labels = tuple(labels) if labels is not None else tuple({"index": float(i)} for i in range(len(postures)))
     sols: list[StaticSolution] = []

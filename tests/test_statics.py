@@ -647,3 +647,10 @@ def test_reserves_are_not_free_with_linear_criteria(model, criterion):
     except ShoulderPinError:
         return  # refusing the combination is a valid answer
     assert np.max(np.abs(sol.reserves)) <= 1e-6, f"{criterion}: reserves {np.round(sol.reserves, 3)} N·m used for free"
+
+
+def test_gh_stability_accepts_booleans():
+    from shoulder_pin.statics import StaticsOptions
+
+    assert StaticsOptions(gh_stability=True).gh_stability == "kian2019"
+    assert StaticsOptions(gh_stability=False).gh_stability == "none"
