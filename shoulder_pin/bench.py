@@ -70,17 +70,10 @@ def _time(fn: Callable[[Any], Any], items: list) -> list[float]:
 def _walk_resolve_us(model: Model, posture: Any) -> dict[str, float]:
     """Re-solve after a change of b along a 1° load-orientation sweep (2 kg at the elbow), by the
     active-set walk (ProxSuite when the active set changes): p50 / p99 / max [µs], fallback share."""
-    from shoulder_pin.loads import generalized_force
-    from shoulder_pin.model import BODIES
-    from shoulder_pin.olo import _with_load_unknowns, load_directions, load_frame
+    from shoulder_pin.olo import load_directions, load_sweep_problem
     from shoulder_pin.solvers import RhsContinuation
 
-    problem = build_problem(model, posture, (), StaticsOptions())
-    data = forward_kinematics(model, posture)
-    elbow, u, e_ref = load_frame(model, posture)
-    Jt = np.column_stack([generalized_force(model, data, BODIES.index("humerus"), elbow, e, np.zeros(3))
-                          for e in np.eye(3)])
-    qp = _with_load_unknowns(problem.qp, -problem.row_selection @ Jt, -problem.cone_rows)
+    _problem, qp, (_elbow, u, e_ref) = load_sweep_problem(model, posture, StaticsOptions())
     walk = RhsContinuation(qp, **PROXQP_DEFAULTS)
     b = np.array(qp.b)
     g = float(np.linalg.norm(model.gravity))

@@ -38,6 +38,7 @@ __all__ = [
     "group_activation",
     "load_directions",
     "load_frame",
+    "load_sweep_problem",
     "olo_cluster",
     "optimal_load_orientation",
     "orientation_sweep",
@@ -111,21 +112,12 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     masses = [float(m) for m in masses]
     if not all(np.isfinite(m) and m >= 0 for m in masses):
         raise ShoulderPinError(f"masses must be finite and ≥ 0 kg, got {masses}")
-    opts = StaticsOptions(**options)
-    problem = build_problem(model, posture, (), opts, paths=paths)
-    data = forward_kinematics(model, posture)
-    elbow, u, e_ref = load_frame(model, posture)
-    # sensitivity of the right-hand sides to a force f at the elbow (linear in f)
-    body = BODIES.index("humerus")
-    Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
-    db = -problem.row_selection @ Jt  # (k_eq, 3)
-    du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
+    problem, qp, (elbow, u, e_ref) = load_sweep_problem(model, posture, StaticsOptions(**options), paths=paths)
     phi = np.arange(0.0, 360.0, step_deg) if phi_deg is None else np.asarray(phi_deg, dtype=float) % 360.0
     if not np.all(np.isfinite(phi)):
         raise ShoulderPinError("phi_deg must be finite")
     dirs = load_directions(u, e_ref, phi)
     g = float(np.linalg.norm(model.gravity))
-    qp = _with_load_unknowns(problem.qp, db, du)
     walk = RhsContinuation(qp, **PROXQP_DEFAULTS)  # active-set walk, ProxSuite when the active set changes
     sl = problem.slices["a"]
     out = []
@@ -142,6 +134,21 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
                 worst = max(worst, res.primal_residual)
         out.append(OrientationSweep(phi, acts, tuple(status), mass, dirs, elbow, u, e_ref, worst, model.muscle_names))
     return out
+
+
+def load_sweep_problem(model: Model, posture: Posture, options: StaticsOptions,
+                       paths: Any = None) -> tuple[Any, QPProblem, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The unloaded pose's problem, its QP with the elbow force as unknowns fixed by the last three
+    rows of ``b`` (see :func:`_with_load_unknowns`), and the load frame (elbow point, u, e_ref)."""
+    problem = build_problem(model, posture, (), options, paths=paths)
+    data = forward_kinematics(model, posture)
+    elbow, u, e_ref = load_frame(model, posture)
+    # sensitivity of the right-hand sides to a force f at the elbow (linear in f)
+    body = BODIES.index("humerus")
+    Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
+    db = -problem.row_selection @ Jt  # (k_eq, 3)
+    du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
+    return problem, _with_load_unknowns(problem.qp, db, du), (elbow, u, e_ref)
 
 
 def _with_load_unknowns(qp: QPProblem, db: np.ndarray, du: np.ndarray) -> QPProblem:
