@@ -194,7 +194,7 @@ def _weights(model: Model, weights: Any) -> np.ndarray:
     return w
 
 
-def _contact_columns(model: Model, data: pin.Data, posture: Posture, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _contact_columns(model: Model, data: pin.Data, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Generalized forces (11, 2) and thorax-frame forces (2, 3) of a unit push on TS, AI; allowed mask."""
     e = model.thoracic_ellipsoid
     scales = contact_ellipsoid_scales(model)
@@ -223,17 +223,14 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
     f_act, f_pas = muscle_capacity(model, paths.lengths, o.passive)
     m = model.n_muscles
     q = posture.q
-    if velocity is None and acceleration is None:
-        tau_req = pin.rnea(model.pin_spherical, data, q, np.zeros(model.nv), np.zeros(model.nv)).copy()  # fills data.f
-    else:
-        v = np.zeros(model.nv) if velocity is None else np.asarray(velocity, float)
-        a = np.zeros(model.nv) if acceleration is None else np.asarray(acceleration, float)
-        tau_req = pin.rnea(model.pin_spherical, data, q, v, a).copy()
+    v = np.zeros(model.nv) if velocity is None else np.asarray(velocity, float)
+    a = np.zeros(model.nv) if acceleration is None else np.asarray(acceleration, float)
+    tau_req = pin.rnea(model.pin_spherical, data, q, v, a).copy()  # gravity (+ inertia); fills data.f
     forces = applied_forces(model, data, tuple(loads))
     tau_ext = np.zeros(model.nv)
     for body, point, force, couple in forces:
         tau_ext += generalized_force(model, data, body, point, force, couple)
-    contact_cols, contact_dirs, allowed = _contact_columns(model, data, posture, o.contact_tolerance)
+    contact_cols, contact_dirs, allowed = _contact_columns(model, data, o.contact_tolerance)
 
     # variable layout
     slices = {"a": slice(0, m), "c": slice(m, m + 2)}
@@ -276,15 +273,14 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
     # reactions: force of the distal subtree on the proximal bone = Σ external forces on the subtree
     owner_forces = _muscle_subtree_forces(paths, m)
     g = np.asarray(model.gravity)
-    reactions = {}
+    reactions, load_force = {}, {}
     for joint, (child, _bone) in _REACTIONS.items():
         G = np.zeros((3, n))
         G[:, slices["a"]] = owner_forces[joint] * f_act
         jid = model.pin_spherical.getJointId(joint)
-        F0 = owner_forces[joint] @ f_pas - data.oMi[jid].rotation @ data.f[jid].linear  # Σ m (g − a_com), subtree
-        for body, _p, force, _c in forces:
-            if body >= child:
-                F0 = F0 + force
+        load_force[joint] = sum((f for body, _p, f, _c in forces if body >= child), np.zeros(3))
+        F0 = owner_forces[joint] @ f_pas - data.oMi[jid].rotation @ data.f[jid].linear + load_force[joint]
+        # (the RNEA term is Σ m (g − a_com) of the subtree)
         if child <= BODIES.index("scapula"):
             G[:, slices["c"]] = contact_dirs.T * _CONTACT_UNIT
         reactions[joint] = (F0, G)
@@ -301,12 +297,11 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
 
     # cone
     cone = glenoid_cone(o.gh_stability, rot["scapula"], o.cone_facets)
-    load_force_gh = sum((f for body, _p, f, _c in forces if body >= _REACTIONS["gh"][0]), np.zeros(3))
     if cone is not None:
         F0, G = reactions["gh"]
         C, u = cone.rows @ G, -cone.rows @ F0
         lo = np.full(len(u), -np.inf)
-        u_load = -cone.rows @ load_force_gh
+        u_load = -cone.rows @ load_force["gh"]
     else:
         C, u, lo, u_load = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0)
 
@@ -340,8 +335,6 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
         else:  # minmax: one more variable t, rows w (stress a + pass) − t ≤ 0
             lp_ub = (np.hstack([np.diag(w * stress), np.zeros((m, n - m)), -np.ones((m, 1))]),
                      -w * f_pas / (p.pcsa * _MPA))
-        if "r" in slices:
-            lp_cost[slices["r"]] = 0.0  # reserves would need |r|: not offered with LPs
     qp = QPProblem.build(H, gvec, A=A_eq, b=b_eq, C=C, l=lo, u=u, lb=lb, ub=ub)
     return StaticProblem(o, qp, tuple(names), m, slices, f_act, f_pas, A_full, b_full, sc_axis, reactions, rot,
                          glen_axis, float(model.body_mass * np.linalg.norm(g)), lp_cost, lp_ub, b_load, u_load, S,
