@@ -28,7 +28,7 @@ from shoulder_pin.parallel import chunk_size, model_pool, worker_model
 from shoulder_pin.olo import curve_olo, group_activation, load_directions, sweep_many
 from shoulder_pin.posture import Posture, posture_from_isb, posture_from_q, posture_from_revolute, posture_from_rotations
 from shoulder_pin.solvers import ProxQPSolver
-from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, _solution, build_problem, solve
+from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, _solution, build_problem, solve
 
 __all__ = ["RealtimeResult", "RealtimeSolver", "solve_batch"]
 
@@ -65,7 +65,7 @@ class RealtimeSolver:
             raise ShoulderPinError(f"threads={threads}: only threads=1 is supported")
         self.model = model
         self.options = StaticsOptions(criterion=criterion, gh_stability=gh_stability, **options)
-        if self.options.criterion in ("stress1", "minmax"):
+        if self.options.criterion in LP_CRITERIA:
             raise ShoulderPinError("the real-time solver runs the QP criteria: stress2, volume_stress2, activation2")
         m = model.n_muscles
         self.result = RealtimeResult(np.zeros(m), np.zeros(m), np.zeros(3))

@@ -47,6 +47,7 @@ from shoulder_pin.solvers import QPProblem, QPResult, solve_lp, solve_qp
 
 __all__ = [
     "CRITERIA",
+    "LP_CRITERIA",
     "PROXQP_DEFAULTS",
     "SC_AXIAL_MODES",
     "StaticProblem",

@@ -23,7 +23,7 @@ from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
 from shoulder_pin.posture import Posture
 from shoulder_pin.solvers import ProxQPSolver, QPResult
-from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, StaticSolution, _solution, build_problem, solve_problem
+from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, StaticSolution, _solution, build_problem, solve_problem
 
 __all__ = ["TrajectoryResult", "solve_trajectory", "trajectory_rates"]
 
@@ -125,7 +125,7 @@ def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[
         pose_loads = loads[i] if per_pose else loads
         vel, acc = (rates[0][i], rates[1][i]) if rates is not None else (None, None)
         problem = build_problem(model, posture, pose_loads, opts, velocity=vel, acceleration=acc)  # type: ignore[arg-type]
-        if solver == "proxqp" and opts.criterion not in ("stress1", "minmax"):
+        if solver == "proxqp" and opts.criterion not in LP_CRITERIA:
             qp = problem.qp
             if fast is None or (fast.n, fast.n_eq, fast.n_in) != (qp.n, qp.n_eq, qp.n_in):
                 fast, previous = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS), None
