@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin.errors import ShoulderPinError, UnknownNameError
-from shoulder_pin.model import BODIES, Model
+from shoulder_pin.model import BODIES, JOINT_CHILD_BODY, Model
 
 __all__ = [
     "FRAMES",
@@ -34,7 +34,6 @@ __all__ = [
 ]
 
 FRAMES = ("thorax", "local")
-_CHILD_BODY = (1, 2, 3, 4, 5)  # first body moved by SC, AC, GH, elbow, forearm (index into BODIES)
 
 
 class LoadError(ShoulderPinError, ValueError):
@@ -137,7 +136,7 @@ def generalized_force(model: Model, data: pin.Data, body: int, point: np.ndarray
                       couple: np.ndarray) -> np.ndarray:
     """Generalized force (11,) of a force at ``point`` plus a couple (thorax frame) on ``body``."""
     tau = np.zeros(model.nv)
-    for J, child in enumerate(_CHILD_BODY):
+    for J, child in enumerate(JOINT_CHILD_BODY):
         if body < child:
             continue
         M = data.oMi[J + 1]

@@ -33,6 +33,7 @@ __all__ = [
     "BALL_JOINTS",
     "BODIES",
     "DEFAULT_BODY_MASS_KG",
+    "JOINT_CHILD_BODY",
     "BallJoint",
     "FixedPoint",
     "Model",
@@ -48,6 +49,9 @@ __all__ = [
 BODIES = ("thorax", "clavicle", "scapula", "humerus", "ulna", "radius", "hand")
 #: Ball joints in chain order; generalized-velocity rows 0–2, 3–5, 6–8 of the spherical model.
 BALL_JOINTS = ("sc", "ac", "gh")
+#: For the spherical model's joints 1…5 (SC, AC, GH, elbow, forearm): the index into BODIES of the first
+#: body each one moves; a point on body b moves with joint J when b ≥ JOINT_CHILD_BODY[J − 1].
+JOINT_CHILD_BODY = (1, 2, 3, 4, 5)
 #: Default body mass [kg]: the source model's arm (humerus + ulna + radius + hand = 3.53 kg) is
 #: 5.04 % of it, inside the 4.5–5.5 % of de Leva 1996 (4.9 %) and Dempster (5.0 %).
 DEFAULT_BODY_MASS_KG = 70.0

@@ -20,15 +20,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from shoulder_pin.model import Model
+from shoulder_pin.model import JOINT_CHILD_BODY, Model
 from shoulder_pin.paths import MusclePaths, compute_paths
 from shoulder_pin.posture import Posture, forward_kinematics
 
 __all__ = ["JOINT_ROWS", "moment_arms", "moment_arms_from_paths", "moment_arms_joint_angles", "point_forces"]
 
 JOINT_ROWS = ("sc_x", "sc_y", "sc_z", "ac_x", "ac_y", "ac_z", "gh_x", "gh_y", "gh_z", "elbow_flexion", "pro_sup")
-#: body index (into BODIES) of the first body each joint moves: SC→clavicle … pro_sup→radius
-_CHILD_BODY = (1, 2, 3, 4, 5)
 
 
 def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -67,7 +65,7 @@ def moment_arms_from_paths(model: Model, posture: Posture, paths: MusclePaths, *
     data = forward_kinematics(model, posture)
     n_mus = len(paths.points)
     grad = np.zeros((11, n_mus))
-    for J, child in enumerate(_CHILD_BODY):
+    for J, child in enumerate(JOINT_CHILD_BODY):
         M = data.oMi[J + 1]
         mask = body >= child
         torque = np.cross(P[mask] - M.translation, f[mask])
