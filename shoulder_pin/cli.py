@@ -173,8 +173,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from shoulder_pin.trajectory import solve_trajectory
 
     model = _load(args)
-    els = _angles(args.from_, args.to, args.step)
-    postures = [model.rhythm_posture(e, args.plane, args.axial) for e in els]
+    els, postures = _trajectory(model, args)
     with tqdm(total=len(els), desc="sweep", unit="pose", disable=args.quiet, file=sys.stderr) as bar:
         result = solve_trajectory(model, postures, _loads(args), labels=[{"elevation_deg": float(e)} for e in els],
                                   progress=lambda k: bar.update(k - bar.n), **_statics_options(args))
@@ -226,8 +225,7 @@ def _path_jumps(model: Any, args: argparse.Namespace) -> list[dict[str, Any]]:
     from shoulder_pin.moment_arms import moment_arms_from_paths
     from shoulder_pin.paths import compute_paths
 
-    start, stop, step = (float(v) for v in args.sweep.split(":"))
-    els = _angles(start, stop, step)
+    els = _range(args.sweep, "--sweep")
     L, A = [], []
     for e in els:
         p = model.rhythm_posture(e, args.plane, args.axial)

@@ -106,3 +106,8 @@ def test_bench_json_contract(capsys):
         assert set(out["stages"][stage]) == {"p50_us", "p99_us", "max_us"}
         assert 0 < out["stages"][stage]["p50_us"] <= out["stages"][stage]["max_us"]
     assert out["olo_study_s"] > 0
+
+
+def test_paths_bad_sweep_is_a_clear_error(capsys):
+    assert main(["paths", "--elevation", "60", "--sweep", "abc"]) == 1
+    assert "START:STOP:STEP" in capsys.readouterr().err
