@@ -18,28 +18,79 @@ from shoulder_pin.errors import (
     WrappingError,
 )
 from shoulder_pin.io.opensim import import_osim
-from shoulder_pin.posture import Posture, isb_angles, posture_from_isb, posture_from_q, posture_from_rotations
+from shoulder_pin.posture import (
+    Posture,
+    isb_angles,
+    posture_from_isb,
+    posture_from_q,
+    posture_from_rotations,
+)
 from shoulder_pin.rhythm import rhythm_posture
 from shoulder_pin.shoulder import ShoulderModel, load_model
 
 __version__ = "0.1.0"
 
+#: the mechanics and study API, importable as ``shoulder_pin.<name>``; loaded on first use (PEP 562) so
+#: that ``import shoulder_pin`` stays light and low stages never import high ones
+_LAZY = {
+    "HandLoad": "loads", "PointForce": "loads", "Wrench": "loads",
+    "StaticsOptions": "statics", "StaticSolution": "statics", "build_problem": "statics",
+    "solve_problem": "statics", "solve": "statics",
+    "solve_trajectory": "trajectory", "TrajectoryResult": "trajectory",
+    "orientation_sweep": "olo", "optimal_load_orientation": "olo", "olo_cluster": "olo",
+    "training_comparison": "olo",
+    "RealtimeSolver": "realtime", "RealtimeResult": "realtime", "solve_batch": "realtime",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'shoulder_pin' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f"shoulder_pin.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 __all__ = [
+    "HandLoad",
     "InfeasibleLoadError",
     "ModelFileError",
+    "PointForce",
     "Posture",
     "PostureError",
+    "RealtimeResult",
+    "RealtimeSolver",
     "ShoulderModel",
     "ShoulderPinError",
     "SolverError",
+    "StaticSolution",
+    "StaticsOptions",
+    "TrajectoryResult",
     "UnknownNameError",
     "WrappingError",
+    "Wrench",
     "__version__",
+    "build_problem",
     "import_osim",
     "isb_angles",
     "load_model",
+    "olo_cluster",
+    "optimal_load_orientation",
+    "orientation_sweep",
     "posture_from_isb",
     "posture_from_q",
     "posture_from_rotations",
     "rhythm_posture",
+    "solve",
+    "solve_batch",
+    "solve_problem",
+    "solve_trajectory",
+    "training_comparison",
 ]

@@ -48,6 +48,7 @@ is over the muscles' path bookkeeping only.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,10 +57,18 @@ from shoulder_pin.errors import WrappingError
 from shoulder_pin.model import BODIES, FixedPoint, Model, MovingPoint
 from shoulder_pin.posture import Posture, forward_kinematics, opensim_gh_coordinates
 from shoulder_pin.wrap_ellipsoid import ellipsoid_core
-from shoulder_pin.wrapping import (INSIDE, MANDATORY, NO_WRAP, WRAPPED, _cylinder_core, _parse_quadrant,
-                                   _sphere_core)
+from shoulder_pin.wrapping import (
+    INSIDE,
+    MANDATORY,
+    NO_WRAP,
+    WRAPPED,
+    _cylinder_core,
+    _parse_quadrant,
+    _sphere_core,
+)
 
-__all__ = ["PATH_MODES", "MusclePaths", "PathPlan", "compute_paths", "muscle_lengths", "path_plan"]
+__all__ = ["ENGINES", "PATH_MODES", "MusclePaths", "PathPlan", "compute_paths", "muscle_lengths", "path_plan",
+           "path_workspace"]
 
 _MAX_PASSES = 8
 _PASS_TOL = 0.0005  # OpenSim's convergence tolerance on the path length between passes [m]
@@ -292,7 +301,11 @@ def _path_lengths(node_lists: list[list[int]], seen: np.ndarray, arc: np.ndarray
 PATH_MODES = ("opensim", "shortest")
 
 
-def compute_paths(model: Model, posture: Posture, mode: str = "opensim") -> MusclePaths:
+#: path-stage engines of :func:`compute_paths`
+ENGINES = ("compiled", "numpy")
+
+
+def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engine: str = "compiled") -> MusclePaths:
     """All muscle paths at ``posture`` (see the module docstring for the wrapping rules).
 
     ``mode="opensim"`` (default) reproduces OpenSim 4.6's lengths (to 0.01 mm): its ellipsoid
@@ -301,8 +314,17 @@ def compute_paths(model: Model, posture: Posture, mode: str = "opensim") -> Musc
     ``computeMomentArm``) differ from −dL/dq for ellipsoid-wrapped and two-wrap muscles (by up to a few
     mm). ``mode="shortest"`` makes every wrap an exact geodesic with fresh tangent points: moment arms
     then equal −dL/dq exactly, and lengths differ from OpenSim's (by up to ~1 cm on large wraps); slower.
+
+    ``engine="compiled"`` (default) runs the "opensim" mode in the numba kernels of
+    :mod:`shoulder_pin.kernels` (the same rules, equal to the numpy reference to round-off, ~100× faster);
+    ``engine="numpy"`` runs the vectorised numpy reference. The "shortest" mode's geodesic ellipsoid
+    exists in numpy only, so it always runs there.
     """
+    if engine not in ENGINES:
+        raise WrappingError(f"unknown path engine {engine!r}; valid engines are: {', '.join(ENGINES)}")
     if mode == "opensim":
+        if engine == "compiled":
+            return _compiled_paths(model, posture)
         return _compute_paths(model, posture)
     if mode == "shortest":
         return _compute_paths(model, posture, stale_points=False, multi_wrap_cylinder="geodesic",
@@ -479,16 +501,93 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
         if done:
             end_of_pass(done)
 
-    # ---- outputs, vectorised over all muscles
     counts = [len(p) for p in paths]
     nodes = np.fromiter((x for p in paths for x in p), dtype=np.int64, count=sum(counts))
     for x in nodes[nodes >= n_pts].tolist():
         see(x)
+    return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t)
+
+
+def path_workspace(model: Model):
+    """The model's :class:`shoulder_pin.kernels.workspace.PathWorkspace` for the "opensim" mode (cached)."""
+    ws = model.__dict__.get("_path_workspace")
+    if ws is None:
+        from shoulder_pin.kernels.workspace import PathWorkspace
+
+        plan = path_plan(model)
+        if plan.moving_error:
+            raise WrappingError(plan.moving_error)
+        ws = PathWorkspace(plan, pass_tol=_PASS_TOL, max_passes=_MAX_PASSES)
+        object.__setattr__(model, "_path_workspace", ws)
+    return ws
+
+
+class GHCoordinates:
+    """The source's GH coordinates of a GH rotation by the compiled kernel (buffers reused per call)."""
+
+    def __init__(self, model: Model):
+        from shoulder_pin.kernels.gh import gh_coordinates
+
+        self._kernel = gh_coordinates
+        self.model = model
+        axes = [np.asarray(a, dtype=float) for a in model.coordinates["shoulder_elv"]["axes"]]
+        if not (np.allclose(axes[0], [0, 1, 0]) and np.allclose(axes[1], [-1, 0, 0])):
+            raise WrappingError("GH coordinate axes of this model are not (Y, −X, a3); not supported")
+        self.axes = tuple(np.ascontiguousarray(a) for a in axes)
+        self.range = tuple(float(x) for x in model.coordinates["shoulder_elv"]["range"])
+        self.q, self.rates, self._work = np.zeros(3), np.zeros((3, 3)), np.zeros((5, 3, 3))
+
+    def __call__(self, R_gh: np.ndarray, posture: Posture | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, ∂q/∂ω)`` as :func:`shoulder_pin.posture.opensim_gh_coordinates` (buffers)."""
+        if not self._kernel(R_gh, *self.axes, *self.range, self.q, self.rates, self._work):
+            # singular G (shoulder_elv at the coordinate's own singularity): the reference's pseudo-inverse
+            ref = opensim_gh_coordinates(self.model, posture if posture is not None else _GHOnly(R_gh))[1]
+            self.rates[0], self.rates[2] = ref[0], ref[2]
+        return self.q, self.rates
+
+
+@dataclass(frozen=True)
+class _GHOnly:
+    gh: np.ndarray
+
+
+def gh_coordinates(model: Model) -> GHCoordinates:
+    """The model's cached :class:`GHCoordinates`."""
+    k = model.__dict__.get("_gh_coordinates")
+    if k is None:
+        k = GHCoordinates(model)
+        object.__setattr__(model, "_gh_coordinates", k)
+    return k
+
+
+def _compiled_paths(model: Model, posture: Posture) -> MusclePaths:
+    """:func:`compute_paths` in the compiled kernels; the outputs copied into a :class:`MusclePaths`."""
+    ws = path_workspace(model)
+    plan = ws.plan
+    R, t = _body_frames(model, posture)
+    q_gh, dq_dw = (a.copy() for a in gh_coordinates(model)(np.ascontiguousarray(posture.gh), posture))
+    ws.run(R, t, q_gh[1])
+    counts = ws.counts.tolist()
+    nodes = np.concatenate([ws.nodes[m, :c] for m, c in enumerate(counts)])
+    return _result(model, plan, nodes, counts, ws.seen, ws.fresh, ws.arc, ws.world_rate, q_gh, dq_dw, R, t)
+
+
+def _split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
+    a.flags.writeable = False
+    bounds = [0, *cuts.tolist(), len(a)]
+    return tuple(a[s:e] for s, e in itertools.pairwise(bounds))
+
+
+def _result(model: Model, plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, fresh: np.ndarray,
+            arc: np.ndarray, world_rate: np.ndarray, q_gh: np.ndarray, dq_dw: np.ndarray, R: np.ndarray,
+            t: np.ndarray) -> MusclePaths:
+    """:class:`MusclePaths` from the muscles' final node lists (``nodes``, ``counts``) and node locations."""
+    n_pts, n_mus = len(plan.point_body), len(counts)
+    n_slots = int(plan.slot_offset[-1])
     ends = np.cumsum(counts)
     pos, pos_latest = seen[nodes], fresh[nodes]
     is_wrap = nodes >= n_pts
     slot = np.where(is_wrap, (nodes - n_pts) >> 1, -1)
-    bod = plan.node_body[nodes]
     rate = np.zeros((len(nodes), 3))
     rate[~is_wrap] = world_rate[nodes[~is_wrap]]
     seg_all = _norms(pos[1:] - pos[:-1])
@@ -504,21 +603,19 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
     if not np.all(np.isfinite(lengths)):
         bad = [model.muscle_names[i] for i in np.flatnonzero(~np.isfinite(lengths))]
         raise WrappingError(f"path length is not finite for {bad} at this posture")
-
-    def split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
-        a.flags.writeable = False
-        bounds = [0, *cuts.tolist(), len(a)]
-        return tuple(a[s:e] for s, e in zip(bounds[:-1], bounds[1:]))
-
-    wrapped_out = []
-    for m, p in enumerate(paths):
+    woff = plan.slot_offset.tolist()
+    wrapped = []
+    start = 0
+    for m, c in enumerate(counts):
         names = plan.muscle_wraps[m]
-        wrapped_out.append(tuple(sorted({names[((x - n_pts) >> 1) - woff[m]] for x in p if x >= n_pts}))
-                           if names else ())
+        used = nodes[start:start + c].tolist()
+        start += c
+        wrapped.append(tuple(sorted({names[((x - n_pts) >> 1) - woff[m]] for x in used if x >= n_pts}))
+                       if names else ())
     cuts, seg_cuts = ends[:-1], seg_ends[:-1]
-    return MusclePaths(lengths, split(pos, cuts), split(bod, cuts), split(arcs, seg_cuts), split(is_arc, seg_cuts),
-                       split(rate, cuts), tuple(wrapped_out), q_gh, dq_dw, R, t,
-                       points_latest=split(pos_latest, cuts))
+    return MusclePaths(lengths, _split(pos, cuts), _split(plan.node_body[nodes], cuts), _split(arcs, seg_cuts),
+                       _split(is_arc, seg_cuts), _split(rate, cuts), tuple(wrapped), q_gh, dq_dw, R, t,
+                       points_latest=_split(pos_latest, cuts))
 
 
 def muscle_lengths(model: Model, posture: Posture) -> np.ndarray:

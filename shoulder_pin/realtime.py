@@ -1,41 +1,61 @@
 """A controller-facing solver: one call per control tick, results in preallocated arrays.
 
-:class:`RealtimeSolver` keeps one ProxSuite problem and its output buffers for its whole life, warm-
-starts each tick from the previous one, caps the solver's iterations, and never raises on bad input
-from a sensor: a NaN, a non-rotation or an out-of-range angle sets ``status = "bad_input"`` with a
-message and leaves the previous tick's warm start intact.
+:class:`RealtimeSolver` keeps one ProxSuite problem, one :class:`shoulder_pin.realtime_problem.RealtimeProblem`
+(the pose QP filled in place by the compiled kernels) and its output buffers for its whole life,
+warm-starts each tick from the previous one, caps the solver's iterations, and never raises on bad
+input from a sensor: a NaN, a non-rotation or an out-of-range angle sets ``status = "bad_input"`` with
+a message and leaves the previous tick's warm start intact.
 
-Limits today (measured by ``shoulder-pin bench``): the muscle paths are computed in Python (several ms
-per tick), so the end-to-end latency is far above a 1 kHz budget, and the path stage allocates. The
-API is the one a compiled path stage will keep.
+The fastest input is the spherical Pinocchio configuration ``q`` (14,): three unit quaternions
+(x, y, z, w; SC, AC, GH), elbow flexion and pronation–supination [rad]. Rotation matrices, quaternions
+and ISB angles are converted through :class:`shoulder_pin.Posture` first (tens of µs more).
 
 :func:`solve_batch` solves many independent poses in worker processes (results identical to serial).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from shoulder_pin.errors import ShoulderPinError
 from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
-from shoulder_pin.parallel import chunk_size, model_pool, worker_model
 from shoulder_pin.olo import curve_olo, group_activation, load_directions, sweep_many
-from shoulder_pin.posture import Posture, posture_from_isb, posture_from_q, posture_from_revolute, posture_from_rotations
-from shoulder_pin.solvers import ProxQPSolver
-from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, _solution, build_problem, solve
+from shoulder_pin.parallel import chunk_size, model_pool, worker_model
+from shoulder_pin.posture import (
+    Posture,
+    posture_from_isb,
+    posture_from_q,
+    posture_from_revolute,
+    posture_from_rotations,
+)
+from shoulder_pin.realtime_problem import RealtimeProblem
+from shoulder_pin.rotations import ORTHONORMAL_TOL
+from shoulder_pin.solvers import ProxQPSolver, QPProblem
+from shoulder_pin.solvers.active_set import active_set_from_multipliers, solve_with_active_set
+from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, solve
 
-__all__ = ["RealtimeResult", "RealtimeSolver", "solve_batch"]
+__all__ = ["ACTIVE_SET_TOL", "RealtimeResult", "RealtimeSolver", "solve_batch"]
+
+#: KKT tolerance of the active-set warm start (rows in N·m, multipliers in their units), as ProxSuite's eps_abs
+ACTIVE_SET_TOL = 1e-9
 
 
 @dataclass
 class RealtimeResult:
-    """Buffers filled in place by every :meth:`RealtimeSolver.solve` (arrays keep their identity)."""
+    """Buffers filled in place by every :meth:`RealtimeSolver.solve` (arrays keep their identity).
+
+    ``activations`` (m,) in [0, 1]; ``forces`` (m,) [N]; ``gh_force`` (3,) force of the humerus on the
+    scapula, thorax frame [N]; ``residual`` max |equilibrium error| [N·m]; ``status`` "optimal",
+    "max_iter" (the iteration cap was hit), "infeasible", "error" or "bad_input".
+    """
 
     activations: np.ndarray
     forces: np.ndarray
@@ -46,6 +66,7 @@ class RealtimeResult:
     iterations: int = 0
     solve_time_s: float = 0.0
     tick: int = 0
+    qp_method: str = ""  # "active_set" (the previous tick's active set passed the KKT check) or "proxsuite"
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -54,7 +75,7 @@ class RealtimeSolver:
 
     Args:
         model: the shoulder model.
-        criterion, gh_stability, **options: as :func:`shoulder_pin.statics.solve`.
+        criterion, gh_stability, **options: as :func:`shoulder_pin.statics.solve` (QP criteria only).
         max_iter: ProxSuite iteration cap per tick; a tick that hits it reports ``status="max_iter"``.
         threads: reserved for a multi-threaded back-end; only 1 is supported.
     """
@@ -69,53 +90,124 @@ class RealtimeSolver:
             raise ShoulderPinError("the real-time solver runs the QP criteria: stress2, volume_stress2, activation2")
         m = model.n_muscles
         self.result = RealtimeResult(np.zeros(m), np.zeros(m), np.zeros(3))
-        self._solver: ProxQPSolver | None = None
-        self._solver_options = dict(PROXQP_DEFAULTS, max_iter=int(max_iter))
-        self._last_posture: Posture | None = None
-        self._last_paths: Any = None
+        self.problem = RealtimeProblem(model, self.options)
+        pr = self.problem
+        self._solver = ProxQPSolver(pr.n, pr.n_eq, pr.n_in, **dict(PROXQP_DEFAULTS, max_iter=int(max_iter)))
+        self._set_up = False
+        self._x = np.zeros(pr.n)
+        # active-set warm start (solvers.active_set): the previous tick's active set, tried first
+        n, n_eq, n_in = pr.n, pr.n_eq, pr.n_in
+        self._use_active_set = bool(np.all(pr.H == np.diag(np.diag(pr.H)))) and bool(np.all(np.isneginf(pr.l)))
+        self._fixed, self._active = np.zeros(n, dtype=np.int8), np.zeros(n_in, dtype=np.bool_)
+        self._have_active_set = False
+        self._h = np.zeros(n)
+        self._z_all = np.zeros(n_in + n)
+        self._lam, self._rows = np.zeros(n_eq + n_in), np.zeros(n_eq + n_in, dtype=np.int64)
+        self._W, self._S, self._r = np.zeros((n_eq + n_in, n)), np.zeros((n_eq + n_in, n_eq + n_in)), np.zeros(n_eq + n_in)
+        self.n_active_set_ticks = 0
+        self._Ax = np.zeros(pr.n_eq)
+        self._q = np.zeros(model.pin_spherical.nq)
+        self._last_q: np.ndarray | None = None
+        lo, hi = (np.array([model.coordinates[c]["range"][k] for c in ("elbow_flexion", "pro_sup")]) for k in (0, 1))
+        self._angle_range = (lo - 1e-9, hi + 1e-9)
 
-    def _posture(self, pose: Any) -> Posture:
+    def _configuration(self, pose: Any) -> np.ndarray:
+        """The validated, normalised configuration (14,) of ``pose`` in a buffer (PostureError if invalid)."""
         m = self.model
         if isinstance(pose, Posture):
-            return pose
+            np.copyto(self._q, pose.q)
+            return self._q
+        if isinstance(pose, np.ndarray) and pose.shape == (14,) and pose.dtype == np.float64:
+            q = self._q
+            np.copyto(q, pose)
+            for k in (0, 4, 8):
+                n = math.sqrt(q[k] * q[k] + q[k + 1] * q[k + 1] + q[k + 2] * q[k + 2] + q[k + 3] * q[k + 3])
+                if not abs(n - 1.0) <= ORTHONORMAL_TOL:  # also catches NaN
+                    raise ShoulderPinError(f"q[{k}:{k + 4}]: quaternion norm {n:.9f}, expected 1 (±{ORTHONORMAL_TOL:g})")
+                q[k:k + 4] /= n
+            lo, hi = self._angle_range
+            for i in (12, 13):
+                if not lo[i - 12] <= q[i] <= hi[i - 12]:
+                    raise ShoulderPinError(f"q[{i}] = {q[i]!r} rad is outside the model's range "
+                                           f"[{lo[i - 12]:.4f}, {hi[i - 12]:.4f}] rad (elbow flexion, pronation)")
+            return q
         if isinstance(pose, dict):
             if {"sc", "ac", "gh"} <= set(pose):
-                return posture_from_rotations(pose["sc"], pose["ac"], pose["gh"], pose.get("elbow_flexion", 0.0),
-                                              pose.get("pro_sup"), model=m, scalar_first=pose.get("scalar_first", False))
-            if {"clavicle", "scapula", "humerus"} <= set(pose):
-                return posture_from_isb(m, pose["clavicle"], pose["scapula"], pose["humerus"],
-                                        pose.get("elbow_flexion", 0.0), pose.get("pro_sup"))
-            raise ShoulderPinError(f"pose dict needs sc/ac/gh rotations or clavicle/scapula/humerus ISB angles, got {sorted(pose)}")
+                posture = posture_from_rotations(pose["sc"], pose["ac"], pose["gh"], pose.get("elbow_flexion", 0.0),
+                                                 pose.get("pro_sup"), model=m, scalar_first=pose.get("scalar_first", False))
+            elif {"clavicle", "scapula", "humerus"} <= set(pose):
+                posture = posture_from_isb(m, pose["clavicle"], pose["scapula"], pose["humerus"],
+                                           pose.get("elbow_flexion", 0.0), pose.get("pro_sup"))
+            else:
+                raise ShoulderPinError("pose dict needs sc/ac/gh rotations or clavicle/scapula/humerus ISB angles, "
+                                       f"got {sorted(pose)}")
+            return self._configuration(posture)
         arr = np.asarray(pose, dtype=float)
         if arr.shape == (14,):
-            return posture_from_q(arr, m)
+            return self._configuration(posture_from_q(arr, m))
         if arr.shape == (11,):
-            return posture_from_revolute(arr, m)
+            return self._configuration(posture_from_revolute(arr, m))
         raise ShoulderPinError(f"pose: a Posture, a dict, a spherical q (14,) or revolute q (11,); got shape {arr.shape}")
+
+    def _solve_qp(self) -> tuple[str, int]:
+        """The tick's QP: the previous active set if it passes the KKT check, else ProxSuite (warm)."""
+        pr = self.problem
+        if self._use_active_set and self._have_active_set:
+            np.copyto(self._h, np.diagonal(pr.H))
+            z, z_box = self._z_all[:pr.n_in], self._z_all[pr.n_in:]
+            if solve_with_active_set(self._h, pr.g, pr.A, pr.b, pr.C, pr.u, pr.lb, pr.ub, self._fixed, self._active,
+                                     ACTIVE_SET_TOL, self._x, self._lam, z, z_box, self._rows, self._W, self._S,
+                                     self._r):
+                self.n_active_set_ticks += 1
+                self.result.qp_method = "active_set"
+                return "optimal", 0
+        self.result.qp_method = "proxsuite"
+        solver = self._solver
+        if not self._set_up:
+            solver.setup(QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb, ub=pr.ub))
+            self._set_up = True
+        else:
+            solver.update_trusted(pr.H, pr.g, pr.A, pr.b, pr.C, pr.l, pr.u, pr.lb, pr.ub)
+        status, iterations = solver.solve_into(self._x, warm_start=True, z_out=self._z_all)
+        if self._use_active_set:
+            self._have_active_set = status == "optimal"
+            if self._have_active_set:
+                active_set_from_multipliers(self._z_all[:pr.n_in], self._z_all[pr.n_in:], pr.lb, pr.ub,
+                                            ACTIVE_SET_TOL, self._fixed, self._active)
+        return status, iterations
 
     def solve(self, pose: Any, loads: Sequence[Load] = ()) -> RealtimeResult:
         """Solve one tick; returns :attr:`result` (same object every tick). Never raises on bad input."""
         r = self.result
         r.tick += 1
         t0 = time.perf_counter()
+        pr = self.problem
         try:
-            posture = self._posture(pose)
-            problem = build_problem(self.model, posture, loads, self.options)
-        except ShoulderPinError as exc:
+            q = self._configuration(pose)
+            pr.fill(q, loads)
+        except (ShoulderPinError, ValueError, TypeError) as exc:
             r.status, r.message, r.solve_time_s = "bad_input", str(exc), time.perf_counter() - t0
             return r
-        qp = problem.qp
-        if self._solver is None or (self._solver.n, self._solver.n_eq, self._solver.n_in) != (qp.n, qp.n_eq, qp.n_in):
-            self._solver = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **self._solver_options)
-        self._solver.setup(qp)
-        res = self._solver.solve(warm_start=True)
-        sol = _solution(self.model, problem, res, res.x, 0.0, diagnose=False)
-        np.copyto(r.activations, sol.activations)
-        np.copyto(r.forces, sol.forces)
-        np.copyto(r.gh_force, sol.reactions["gh"]["thorax"])
-        r.status, r.message, r.residual, r.iterations = sol.status, sol.message, sol.residual, sol.iterations
+        status, iterations = self._solve_qp()
+        x = self._x
+        m = pr.m
+        np.clip(x[:m], 0.0, 1.0, out=r.activations)
+        np.multiply(pr.ws.f_act, r.activations, out=r.forces)
+        r.forces += pr.ws.f_pas
+        np.matmul(pr.G_gh, x, out=r.gh_force)
+        r.gh_force += pr.F0_gh
+        np.matmul(pr.A, x, out=self._Ax)
+        self._Ax -= pr.b
+        np.abs(self._Ax, out=self._Ax)
+        residual = float(self._Ax.max()) if pr.n_eq else 0.0
+        if status == "optimal" and residual > 1e-6:
+            status = "max_iter"
+        r.status, r.residual, r.iterations = status, residual, iterations
+        r.message = "" if status == "optimal" else f"ProxSuite status {status} after {iterations} iterations"
         r.solve_time_s = time.perf_counter() - t0
-        self._last_posture, self._last_paths = posture, problem.paths
+        if self._last_q is None:
+            self._last_q = np.zeros_like(q)
+        np.copyto(self._last_q, q)
         return r
 
     def olo(self, muscle: str, mass_kg: float, *, step_deg: float = 1.0) -> dict[str, Any]:
@@ -126,12 +218,12 @@ class RealtimeSolver:
 
         Returns ``{"olo_deg", "valid", "force_thorax" [N], "force_humerus" [N], "point_thorax" [m]}``.
         """
-        if self._last_posture is None:
+        if self._last_q is None:
             raise ShoulderPinError("solve() a posture first: olo() uses the last solved posture")
-        posture = self._last_posture
         model = self.model
+        posture = posture_from_q(self._last_q, model)
         opts = {k: getattr(self.options, k) for k in ("criterion", "gh_stability", "passive", "sc_axial")}
-        sweep = sweep_many(model, posture, [mass_kg], step_deg=step_deg, paths=self._last_paths, **opts)[0]
+        sweep = sweep_many(model, posture, [mass_kg], step_deg=step_deg, **opts)[0]
         res = curve_olo(sweep.phi_deg, group_activation(model, sweep.activations, muscle))
         olo = res.olo_deg
         out: dict[str, Any] = {"olo_deg": olo, "valid": bool(res.valid), "point_thorax": sweep.elbow_point}

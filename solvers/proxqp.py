@@ -62,10 +62,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 from proxsuite import proxqp
-
-from shoulder_pin.errors import SolverError
 from shoulder_pin.solvers.linear import solve_lp_problem
 from shoulder_pin.solvers.problem import FloatArray, QPProblem, QPResult
+
+from shoulder_pin.errors import SolverError
 
 __all__ = [
     "DENSE_BACKENDS",
@@ -253,7 +253,7 @@ class ProxQPSolver:
         A: ArrayLike | None = None,
         b: ArrayLike | None = None,
         C: ArrayLike | None = None,
-        l: ArrayLike | None = None,  # noqa: E741
+        l: ArrayLike | None = None,
         u: ArrayLike | None = None,
         lb: ArrayLike | None = None,
         ub: ArrayLike | None = None,
@@ -306,6 +306,50 @@ class ProxQPSolver:
         arrays.setdefault("l_box", d["lb"])
         arrays.setdefault("u_box", d["ub"])
         self._qp.update(**arrays, update_preconditioner=update_preconditioner)
+
+    def update_trusted(self, H: FloatArray, g: FloatArray, A: FloatArray, b: FloatArray, C: FloatArray,
+                       l: FloatArray, u: FloatArray, lb: FloatArray, ub: FloatArray) -> None:
+        """Replace every array of the loaded problem without :meth:`update`'s checks (real-time path).
+
+        For callers that fill finite float64 arrays of the loaded shapes themselves, every tick (a wrong
+        shape raises from ProxSuite; NaN is not detected). The preconditioner of :meth:`setup` is kept.
+        """
+        d = self._require_data()
+        for name, v in (("H", H), ("g", g), ("A", A), ("b", b), ("C", C), ("l", l), ("u", u), ("lb", lb), ("ub", ub)):
+            np.copyto(d[name], v)
+        if not self._solved_since_init:  # see update(): ProxSuite 0.8 needs a re-init before the first solve
+            self._qp.init(d["H"], d["g"], d["A"], d["b"], d["C"], d["l"], d["u"], d["lb"], d["ub"])
+            return
+        self._qp.update(H=d["H"], g=d["g"], A=d["A"], b=d["b"], C=d["C"], l=d["l"], u=d["u"], l_box=d["lb"],
+                        u_box=d["ub"], update_preconditioner=True)
+
+    def solve_into(self, x_out: FloatArray, warm_start: bool = True, z_out: FloatArray | None = None) -> tuple[str, int]:
+        """Solve and copy the primal solution into ``x_out`` (n,); returns ``(status, iterations)``.
+
+        ``z_out`` (n_in + n,), if given, receives the inequality then the box multipliers.
+
+        The allocation-light variant of :meth:`solve` for control loops: no :class:`QPResult`, no
+        multiplier copies, no LP classification of ``max_iter`` (the status is ProxSuite's). A warm start
+        whose status is not optimal is retried cold when ``retry_cold`` is on, as in :meth:`solve`.
+        """
+        self._require_data()
+        qp = self._qp
+        if not warm_start or not self._ever_solved:
+            qp.settings.initial_guess = _COLD
+            qp.update()
+        qp.solve()
+        self._solved_since_init = self._ever_solved = True
+        status = _STATUS.get(self._info.status, "error")
+        if warm_start and status != "optimal" and self.options.retry_cold:
+            qp.settings.initial_guess = _COLD
+            qp.update()
+            qp.solve()
+            status = _STATUS.get(self._info.status, "error")
+        qp.settings.initial_guess = _WARM
+        np.copyto(x_out, self._x)
+        if z_out is not None:
+            np.copyto(z_out, self._z)
+        return status, int(self._info.iter)
 
     def solve(self, warm_start: bool | QPResult = True) -> QPResult:
         """Solve the loaded problem.

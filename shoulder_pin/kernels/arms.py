@@ -1,0 +1,143 @@
+"""Compiled moment arms, subtree forces and rigid-tendon Hill capacity from assembled paths.
+
+:func:`moment_arms` is the envelope formula of :mod:`shoulder_pin.moment_arms` evaluated node by node:
+``∂L/∂ω_J = R_Jᵀ Σ_{j distal to J} (P_j − c_J) × f_j`` with ``f_j = e_{j−1} − e_j`` (unit vectors of the
+straight segments; zero across arcs and below 1e-12 m), plus the latissimus dorsi's moving points
+through ``∂q_elv/∂ω_GH``. Rows: SC x,y,z, AC x,y,z, GH x,y,z (child body frames), elbow flexion,
+pronation–supination; metres.
+
+:func:`capacity` is :func:`shoulder_pin.hill.muscle_capacity` for the rigid-tendon fibre length
+(passive modes "off" and "rigid"): De Groote 2016 curves, constant-thickness pennation, forces along
+the tendon [N].
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = ["add_generalized_force", "capacity", "moment_arms"]
+
+_B1 = (0.814483478343008, 0.433004984392647, 0.100)
+_B2 = (1.055033428970575, 0.716775413397760, 1.000)
+_B3 = (0.162384573599574, -0.029947116970696, 0.5 * math.sqrt(0.5))
+_B4 = (0.063303448465465, 0.200356847296188, 0.000)
+_KPE, _E0 = 4.0, 0.6
+
+
+@njit(cache=True)
+def _unit_segment(pos, a, b, n_pts, e):
+    """Unit vector a→b into ``e`` (zeros on an arc between one wrap's tangent points or below 1e-12 m)."""
+    e[0] = e[1] = e[2] = 0.0
+    if a >= n_pts and b >= n_pts and (a - n_pts) >> 1 == (b - n_pts) >> 1:
+        return
+    d0, d1, d2 = pos[b, 0] - pos[a, 0], pos[b, 1] - pos[a, 1], pos[b, 2] - pos[a, 2]
+    n = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if n > 1e-12:
+        e[0], e[1], e[2] = d0 / n, d1 / n, d2 / n
+
+
+@njit(cache=True)
+def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, joint_rotation, joint_centre, joint_child,
+                forearm_axes, dqelv_domega, torque, e_prev, e_next, arms, subtree):
+    """Fill ``arms`` (11, m) [m] and ``subtree`` (3, 3, m): per ball joint, the force [N per N of tension]
+    a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
+
+    ``pos`` (N, 3): node locations (the ``seen`` ones of :func:`shoulder_pin.kernels.paths.assemble_paths`);
+    ``joint_rotation`` (5, 3, 3), ``joint_centre`` (5, 3): the spherical model's joint frames (``data.oMi``);
+    ``joint_child`` (5,): first body index each joint moves; ``forearm_axes`` (2, 3): elbow and
+    pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``torque`` (5, 3),
+    ``e_prev``, ``e_next`` (3,): scratch.
+    """
+    n_joints = joint_child.shape[0]
+    for m in range(counts.shape[0]):
+        cnt = counts[m]
+        mn = nodes[m]
+        for J in range(n_joints):
+            torque[J, 0] = torque[J, 1] = torque[J, 2] = 0.0
+        for J in range(3):
+            subtree[J, 0, m] = subtree[J, 1, m] = subtree[J, 2, m] = 0.0
+        moving = 0.0
+        e_prev[0] = e_prev[1] = e_prev[2] = 0.0
+        for j in range(cnt):
+            x = mn[j]
+            if j + 1 < cnt:
+                _unit_segment(pos, x, mn[j + 1], n_pts, e_next)
+            else:
+                e_next[0] = e_next[1] = e_next[2] = 0.0
+            f0, f1, f2 = e_prev[0] - e_next[0], e_prev[1] - e_next[1], e_prev[2] - e_next[2]
+            body = node_body[x]
+            if x < n_pts:
+                moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
+            for J in range(n_joints):
+                if body >= joint_child[J]:
+                    r0 = pos[x, 0] - joint_centre[J, 0]
+                    r1 = pos[x, 1] - joint_centre[J, 1]
+                    r2 = pos[x, 2] - joint_centre[J, 2]
+                    torque[J, 0] += r1 * f2 - r2 * f1
+                    torque[J, 1] += r2 * f0 - r0 * f2
+                    torque[J, 2] += r0 * f1 - r1 * f0
+                    if J < 3:
+                        subtree[J, 0, m] -= f0
+                        subtree[J, 1, m] -= f1
+                        subtree[J, 2, m] -= f2
+            e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
+        for J in range(n_joints):
+            for i in range(3):
+                local = (joint_rotation[J, 0, i] * torque[J, 0] + joint_rotation[J, 1, i] * torque[J, 1]
+                         + joint_rotation[J, 2, i] * torque[J, 2])
+                if J < 3:
+                    arms[3 * J + i, m] = -local
+                else:
+                    if i == 0:
+                        arms[9 + J - 3, m] = 0.0
+                    arms[9 + J - 3, m] -= local * forearm_axes[J - 3, i]
+        for i in range(3):
+            arms[6 + i, m] -= dqelv_domega[i] * moving
+
+
+@njit(cache=True)
+def capacity(lengths, max_force, optimal_length, slack_length, thickness, passive_on, f_act, f_pas, fibre_length):
+    """Active capacity and passive force [N] along the tendon, rigid tendon (``passive_on`` 0 = off), and
+    the fibre length [m]."""
+    for m in range(lengths.shape[0]):
+        along = max(lengths[m] - slack_length[m], 1e-6)
+        lf = math.sqrt(thickness[m] * thickness[m] + along * along)
+        cos = along / lf
+        fibre_length[m] = lf
+        x = lf / optimal_length[m]
+        fl = 0.0
+        for i in range(3):
+            w = _B3[i] + _B4[i] * x
+            fl += _B1[i] * math.exp(-0.5 * (x - _B2[i]) ** 2 / (w * w))
+        f_act[m] = max_force[m] * fl * cos
+        if passive_on:
+            fp = (math.exp(_KPE * (x - 1.0) / _E0) - 1.0) / (math.exp(_KPE) - 1.0)
+            f_pas[m] = max_force[m] * max(fp, 0.0) * cos
+        else:
+            f_pas[m] = 0.0
+
+
+@njit(cache=True)
+def add_generalized_force(joint_rotation, joint_centre, joint_child, forearm_axes, body, point, force, couple, tau):
+    """``tau`` (11,) += generalized force of ``force`` [N] at ``point`` [m] plus ``couple`` [N·m] on ``body``.
+
+    As :func:`shoulder_pin.loads.generalized_force`: for each joint moving ``body``, the moment about
+    its centre in its frame (ball joints: 3 rows; elbow and forearm: about their axes). Thorax frame in.
+    """
+    for J in range(joint_child.shape[0]):
+        if body < joint_child[J]:
+            continue
+        r0 = point[0] - joint_centre[J, 0]
+        r1 = point[1] - joint_centre[J, 1]
+        r2 = point[2] - joint_centre[J, 2]
+        m0 = r1 * force[2] - r2 * force[1] + couple[0]
+        m1 = r2 * force[0] - r0 * force[2] + couple[1]
+        m2 = r0 * force[1] - r1 * force[0] + couple[2]
+        for i in range(3):
+            local = joint_rotation[J, 0, i] * m0 + joint_rotation[J, 1, i] * m1 + joint_rotation[J, 2, i] * m2
+            if J < 3:
+                tau[3 * J + i] += local
+            else:
+                tau[9 + J - 3] += local * forearm_axes[J - 3, i]

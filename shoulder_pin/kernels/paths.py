@@ -1,0 +1,235 @@
+"""Compiled path assembly: every muscle's OpenSim wrap loop, point by point (thorax frame, metres).
+
+:func:`assemble_paths` is the kernel behind :func:`shoulder_pin.paths.compute_paths` for the
+"opensim" mode. It follows exactly the rules written out in :mod:`shoulder_pin.paths` (OpenSim 4.6's
+``GeometryPath::applyWrapObjects``: wraps in the listed order, candidate segments, first MANDATORY
+or least-lengthening WRAPPED candidate, up to 8 passes to 0.5 mm for paths with two or more wraps,
+the order swap, and the stale first-read tangent-point locations), one muscle after the other, with
+no numpy temporaries: all buffers belong to a :class:`PathWorkspace` made once per model.
+
+Node ids are those of :class:`shoulder_pin.paths.PathPlan`: path point ``k`` is node ``k``; the
+tangent point ``side`` of wrap slot ``g`` is node ``P + 2 g + side``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from shoulder_pin.kernels.wrap_ellipsoid import ellipsoid_wrap
+from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
+
+__all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths"]
+
+KIND_SPHERE, KIND_CYLINDER, KIND_ELLIPSOID = 0, 1, 2
+#: return values of :func:`assemble_paths`
+OK, NOT_FINITE = 0, 1
+
+_NO_WRAP, _INSIDE, _WRAPPED, _MANDATORY = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _remove_pair(nodes, cnt, first):
+    """Remove nodes ``first, first + 1`` (a wrap's tangent points) from ``nodes[:cnt]``; new count."""
+    for j in range(cnt):
+        if nodes[j] == first:
+            for k in range(j, cnt - 2):
+                nodes[k] = nodes[k + 2]
+            return cnt - 2
+    return cnt
+
+
+@njit(cache=True)
+def _see(x, fresh, seen, is_seen):
+    if not is_seen[x]:
+        seen[x, 0], seen[x, 1], seen[x, 2] = fresh[x, 0], fresh[x, 1], fresh[x, 2]
+        is_seen[x] = True
+
+
+@njit(cache=True)
+def _dist(a0, a1, a2, b0, b1, b2):
+    d0, d1, d2 = a0 - b0, a1 - b1, a2 - b2
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
+@njit(cache=True)
+def _path_length(nodes, cnt, n_pts, seen, arc):
+    """OpenSim's ``calcPathLength`` of one path from the ``seen`` locations (arcs between tangent points)."""
+    total = 0.0
+    for j in range(1, cnt):
+        a, b = nodes[j - 1], nodes[j]
+        if a >= n_pts and b >= n_pts and (a - n_pts) >> 1 == (b - n_pts) >> 1:
+            total += arc[(b - n_pts) >> 1]
+        else:
+            total += _dist(seen[a, 0], seen[a, 1], seen[a, 2], seen[b, 0], seen[b, 1], seen[b, 2])
+    return total
+
+
+@njit(cache=True)
+def _wrap(kind, method, axis, sign, dims, P, S, out):
+    if kind == KIND_SPHERE:
+        return sphere_wrap(P, S, dims[0], axis, sign, out)
+    if kind == KIND_CYLINDER:
+        return cylinder_wrap(P, S, dims[0], dims[1], axis, sign, method, out)
+    return ellipsoid_wrap(P, S, dims, axis, sign, method, out)
+
+
+@njit(cache=True)
+def assemble_paths(R, t, q_elv,
+                   point_body, point_local, moving_index, moving_lin,
+                   muscle_point_offset, muscle_points, slot_offset,
+                   slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_active, slot_dims,
+                   obstacle_body, obstacle_rotation, obstacle_translation,
+                   stale, pass_tol, max_passes,
+                   world_rate, fresh, seen, is_seen, arc, Ro, to, order, results, P, S, out, best_out,
+                   nodes, counts, lengths):
+    """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
+
+    Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
+    ``shoulder_elv`` ``q_elv`` [rad] (moving points), and the plan arrays (see
+    :class:`shoulder_pin.kernels.workspace.PathWorkspace`). Outputs: ``nodes[m, :counts[m]]`` the node
+    ids of muscle ``m``'s path, ``seen`` (N, 3) the locations its length is made of, ``fresh`` the last
+    computed ones, ``arc`` (G,) arc length per wrap slot, ``world_rate`` (P, 3) ∂point/∂q_elv, and
+    ``lengths`` (m,) [m].
+    """
+    n_pts = point_body.shape[0]
+    n_nodes = fresh.shape[0]
+    # path points in the thorax frame; moving points are straight-line splines of shoulder_elv
+    for k in range(n_pts):
+        b = point_body[k]
+        l0, l1, l2 = point_local[k, 0], point_local[k, 1], point_local[k, 2]
+        for i in range(3):
+            world_rate[k, i] = 0.0
+        fresh[k, 0] = t[b, 0] + R[b, 0, 0] * l0 + R[b, 0, 1] * l1 + R[b, 0, 2] * l2
+        fresh[k, 1] = t[b, 1] + R[b, 1, 0] * l0 + R[b, 1, 1] * l1 + R[b, 1, 2] * l2
+        fresh[k, 2] = t[b, 2] + R[b, 2, 0] * l0 + R[b, 2, 1] * l1 + R[b, 2, 2] * l2
+    for i in range(moving_index.shape[0]):
+        k = moving_index[i]
+        b = point_body[k]
+        loc0 = moving_lin[3, i, 0] * (moving_lin[1, i, 0] + moving_lin[2, i, 0] * (q_elv - moving_lin[0, i, 0]))
+        loc1 = moving_lin[3, i, 1] * (moving_lin[1, i, 1] + moving_lin[2, i, 1] * (q_elv - moving_lin[0, i, 1]))
+        loc2 = moving_lin[3, i, 2] * (moving_lin[1, i, 2] + moving_lin[2, i, 2] * (q_elv - moving_lin[0, i, 2]))
+        r0, r1, r2 = (moving_lin[3, i, 0] * moving_lin[2, i, 0], moving_lin[3, i, 1] * moving_lin[2, i, 1],
+                      moving_lin[3, i, 2] * moving_lin[2, i, 2])
+        for j in range(3):
+            fresh[k, j] = t[b, j] + R[b, j, 0] * loc0 + R[b, j, 1] * loc1 + R[b, j, 2] * loc2
+            world_rate[k, j] = R[b, j, 0] * r0 + R[b, j, 1] * r1 + R[b, j, 2] * r2
+    for k in range(n_pts):
+        for j in range(3):
+            if not math.isfinite(fresh[k, j]):
+                return NOT_FINITE
+            seen[k, j] = fresh[k, j]
+        is_seen[k] = True
+    for x in range(n_pts, n_nodes):
+        is_seen[x] = not stale
+    # obstacle frames in the thorax: x_thorax = to + Ro x_obstacle
+    for o in range(obstacle_body.shape[0]):
+        b = obstacle_body[o]
+        for i in range(3):
+            to[o, i] = t[b, i]
+            for j in range(3):
+                to[o, i] += R[b, i, j] * obstacle_translation[o, j]
+                acc = 0.0
+                for k in range(3):
+                    acc += R[b, i, k] * obstacle_rotation[o, k, j]
+                Ro[o, i, j] = acc
+    n_mus = counts.shape[0]
+    for m in range(n_mus):
+        p0, p1 = muscle_point_offset[m], muscle_point_offset[m + 1]
+        cnt = p1 - p0
+        mn = nodes[m]
+        for j in range(cnt):
+            mn[j] = muscle_points[p0 + j]
+        g0 = slot_offset[m]
+        n_wraps = slot_offset[m + 1] - g0
+        for w in range(n_wraps):
+            order[w] = w
+        last_len = np.inf
+        passes = max_passes if n_wraps > 1 else 1
+        for kk in range(passes if n_wraps > 0 else 0):
+            for w in range(n_wraps):
+                results[w] = _NO_WRAP
+            for pos in range(n_wraps):
+                g = g0 + order[pos]
+                w1 = n_pts + 2 * g
+                cnt = _remove_pair(mn, cnt, w1)
+                if not slot_active[g]:
+                    continue
+                ob = slot_obstacle[g]
+                best_j, min_change, code = -1, np.inf, _NO_WRAP
+                for j in range(1, cnt):
+                    a, b = mn[j - 1], mn[j]
+                    if a >= n_pts and b >= n_pts and (a - n_pts) >> 1 == (b - n_pts) >> 1:
+                        continue  # the arc between the two tangent points of one wrap
+                    for i in range(3):  # end points in the obstacle frame: Roᵀ (x − to)
+                        P[i] = ((fresh[a, 0] - to[ob, 0]) * Ro[ob, 0, i] + (fresh[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                                + (fresh[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
+                        S[i] = ((fresh[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (fresh[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                                + (fresh[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
+                    code = _wrap(slot_kind[g], slot_method[g], slot_axis[g], slot_sign[g], slot_dims[g], P, S, out)
+                    if code != _MANDATORY and code != _WRAPPED:
+                        continue
+                    # tangent points back in the thorax frame
+                    for i in range(3):
+                        best_out[7 + i] = to[ob, i] + Ro[ob, i, 0] * out[0] + Ro[ob, i, 1] * out[1] + Ro[ob, i, 2] * out[2]
+                        best_out[10 + i] = to[ob, i] + Ro[ob, i, 0] * out[3] + Ro[ob, i, 1] * out[4] + Ro[ob, i, 2] * out[5]
+                    if code == _MANDATORY:
+                        best_j = j
+                        for i in range(6):
+                            best_out[i] = best_out[7 + i]
+                        best_out[6] = out[6]
+                        break
+                    # WRAPPED: OpenSim's calcPathLengthChange with the end points where it first read them
+                    A = seen[a] if is_seen[a] else fresh[a]
+                    B = seen[b] if is_seen[b] else fresh[b]
+                    change = (_dist(A[0], A[1], A[2], best_out[7], best_out[8], best_out[9]) + out[6]
+                              + _dist(best_out[10], best_out[11], best_out[12], B[0], B[1], B[2])
+                              - _dist(A[0], A[1], A[2], B[0], B[1], B[2]))
+                    _see(a, fresh, seen, is_seen)
+                    _see(b, fresh, seen, is_seen)
+                    if change < min_change:
+                        best_j, min_change = j, change
+                        for i in range(6):
+                            best_out[i] = best_out[7 + i]
+                        best_out[6] = out[6]
+                results[pos] = code
+                if best_j >= 0:
+                    for i in range(3):
+                        fresh[w1, i] = best_out[i]
+                        fresh[w1 + 1, i] = best_out[3 + i]
+                    arc[g] = best_out[6]
+                    if not stale:
+                        _see_again(w1, fresh, seen)
+                        _see_again(w1 + 1, fresh, seen)
+                    for k in range(cnt - 1, best_j - 1, -1):  # insert w1, w1 + 1 before position best_j
+                        mn[k + 2] = mn[k]
+                    mn[best_j], mn[best_j + 1] = w1, w1 + 1
+                    cnt += 2
+            if n_wraps < 2:
+                break
+            # end of pass: OpenSim's calcPathLength (reads every node), convergence, order swap
+            for j in range(cnt):
+                _see(mn[j], fresh, seen, is_seen)
+            length = _path_length(mn, cnt, n_pts, seen, arc)
+            converged = abs(length - last_len) < pass_tol
+            last_len = length
+            if not converged and kk == 0 and results[0] == _NO_WRAP and results[1] == _INSIDE:
+                order[0], order[1] = order[1], order[0]
+                cnt = _remove_pair(mn, cnt, n_pts + 2 * g0)  # wrap 0 (as listed) leaves the path
+            if converged:
+                break
+        for j in range(cnt):
+            if mn[j] >= n_pts:
+                _see(mn[j], fresh, seen, is_seen)
+        counts[m] = cnt
+        lengths[m] = _path_length(mn, cnt, n_pts, seen, arc) if cnt > 1 else 0.0
+        if not math.isfinite(lengths[m]):
+            return NOT_FINITE
+    return OK
+
+
+@njit(cache=True)
+def _see_again(x, fresh, seen):
+    seen[x, 0], seen[x, 1], seen[x, 2] = fresh[x, 0], fresh[x, 1], fresh[x, 2]

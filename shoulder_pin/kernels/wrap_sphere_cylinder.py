@@ -1,0 +1,465 @@
+"""Compiled scalar kernels: one segment wrapped over a sphere or a cylinder per call.
+
+:func:`sphere_wrap` and :func:`cylinder_wrap` compute, for ONE straight segment ``p -> s``, the tangent
+points, the arc length on the surface and OpenSim's return code, exactly as the numpy reference
+:func:`shoulder_pin.wrapping._sphere_core` and :func:`shoulder_pin.wrapping._cylinder_core` do with
+``inside="straight"`` (and, for the cylinder, ``long_wrap_rule="opensim"``). The algorithm and the
+OpenSim 4.6 rules it follows (inside points, quadrant gate, the sphere's far-side negative arc, the
+cylinder's tangent side, axial slide, end-cap rule, signed long-wrap angle and the 0.1 deg tangency
+iteration) are documented there; these kernels are a literal scalar port of that reference and are
+tested against it to round-off (``tests/test_kernels_wrap.py``).
+
+Units and frames: everything is in metres in the OBSTACLE's local frame: the centre is the origin; a
+cylinder's axis is local z and it spans ``z in [-length/2, length/2]``.
+
+Arguments shared by both kernels:
+
+* ``p``, ``s``: float64 ``(3,)`` arrays, the path points before and after the obstacle.
+* ``axis`` (0, 1, 2) and ``sign`` (0 = no quadrant, +1 / -1): as returned by
+  :func:`shoulder_pin.wrapping._parse_quadrant`.
+* ``out``: float64 ``(8,)`` array, written: ``out[0:3]`` t1, ``out[3:6]`` t2, ``out[6]`` the arc length
+  [m], ``out[7]`` the cylinder's signed sweep angle about +z [rad] (the reference's ``res["sweep"]``) or,
+  for the sphere, 1.0 for OpenSim's far-side wrap (negative arc) and 0.0 otherwise. Without a wrap
+  ``t1 = p``, ``t2 = s`` and ``out[6] = out[7] = 0``.
+* return value: OpenSim's code, :data:`~shoulder_pin.wrapping.NO_WRAP`,
+  :data:`~shoulder_pin.wrapping.INSIDE`, :data:`~shoulder_pin.wrapping.WRAPPED` or
+  :data:`~shoulder_pin.wrapping.MANDATORY` (the reference's ``res["code"]``).
+
+The kernels allocate nothing, raise nothing and give finite results for finite inputs. Sums are formed
+in the order numpy forms them in the reference (``np.linalg.norm`` row sums left to right, the row
+``einsum`` as ``(x0 y0 + x2 y2) + x1 y1`` on x86-64 with AVX-512), so the only differences left are
+the last-bit differences between numpy's vectorised ``arcsin``/``arccos``/``arctan2`` and the C
+library's (which numba calls): with the C library's three functions the reference gives the kernels'
+results bit for bit. Those last bits matter only where the reference is ill-posed (exact ties between
+mirror solutions, arcs of nearly tangent segments, OpenSim's iteration running metres along the axis);
+the test module states the floor there.
+
+The two public kernels are compiled when this module is imported (for the signatures
+``_SPHERE_SIG``/``_CYLINDER_SIG``; a few seconds the first time, then loaded from numba's cache). Called
+from other compiled code each call costs ~20-30 ns of reference counting for the array arguments; the
+scalar cores :func:`_sphere` and :func:`_cylinder` (inlined, scalars in, a tuple out) avoid it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from shoulder_pin.wrapping import (
+    _MAX_SPIRAL_ITERATIONS,
+    _SPIRAL_STEP,
+    _TANGENCY,
+    INSIDE,
+    MANDATORY,
+    NO_WRAP,
+    WRAPPED,
+)
+
+__all__ = ["GEODESIC", "ITERATED", "OPENSIM", "cylinder_wrap", "sphere_wrap"]
+
+#: ``method`` values of :func:`cylinder_wrap` (the reference's "opensim", "iterated", "geodesic").
+OPENSIM, ITERATED, GEODESIC = 0, 1, 2
+
+_TWO_PI = 2.0 * math.pi
+_THR = float(_TANGENCY)
+_ROUNDS = int(_MAX_SPIRAL_ITERATIONS)
+_STEP = float(_SPIRAL_STEP)
+
+_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}  # numpy error model: no ZeroDivisionError
+_jit = numba.njit(**_OPTIONS)
+#: the scalar cores are inlined into their array wrappers (one function, no status check / refcounting)
+_jit_inline = numba.njit(inline="always", **_OPTIONS)
+#: the public kernels are compiled eagerly (at import, or loaded from the cache) for these types
+_SPHERE_SIG = "int64(float64[:], float64[:], float64, int64, int64, float64[:])"
+_CYLINDER_SIG = "int64(float64[:], float64[:], float64, float64, int64, int64, int64, float64[:])"
+
+
+# ------------------------------------------------------------------------------------------ helpers
+@_jit
+def _dot(a0, a1, a2, b0, b1, b2):
+    """Row dot product in numpy's ``einsum("ij,ij->i")`` order."""
+    return (a0 * b0 + a2 * b2) + a1 * b1
+
+
+@_jit
+def _norm(a0, a1, a2):
+    """``np.linalg.norm`` of one row (squares summed left to right)."""
+    return math.sqrt((a0 * a0 + a1 * a1) + a2 * a2)
+
+
+@_jit
+def _unit(a0, a1, a2):
+    """``wrapping._unit`` of one row: zero stays zero."""
+    n = _norm(a0, a1, a2)
+    if n > 0.0:
+        return a0 / n, a1 / n, a2 / n
+    return 0.0, 0.0, 0.0
+
+
+@_jit
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@_jit
+def _comp(x0, x1, x2, axis):
+    """Component ``axis`` of a point (no indexing, so a bad axis cannot read out of bounds)."""
+    if axis == 0:
+        return x0
+    if axis == 1:
+        return x1
+    return x2
+
+
+@_jit
+def _dsign(x):
+    """OpenSim's ``DSIGN``: +1 for ``x >= 0``, -1 otherwise."""
+    return 1 if x >= 0.0 else -1
+
+
+@_jit
+def _clip1(x):
+    return min(max(x, -1.0), 1.0)
+
+
+# ------------------------------------------------------------------------------------------ sphere
+@_jit
+def _sphere_tangents(x0, x1, x2, dist, n0, n1, n2, r):
+    """The two tangent points of ``x`` in the plane of normal ``n`` (the reference's ``candidates``)."""
+    y0, y1, y2 = -x0 / dist, -x1 / dist, -x2 / dist
+    z0, z1, z2 = _cross(n0, n1, n2, y0, y1, y2)
+    ang = math.asin(r / dist)
+    ca, sa = math.cos(ang), math.sin(ang)
+    L = dist * ca
+    cy0, cy1, cy2 = ca * y0, ca * y1, ca * y2
+    sz0, sz1, sz2 = sa * z0, sa * z1, sa * z2
+    return (x0 + L * (cy0 - sz0), x1 + L * (cy1 - sz1), x2 + L * (cy2 - sz2),
+            x0 + L * (cy0 + sz0), x1 + L * (cy1 + sz1), x2 + L * (cy2 + sz2))
+
+
+@_jit_inline
+def _sphere(p0, p1, p2, s0, s1, s2, r, axis, sign):
+    """Scalar core of :func:`sphere_wrap`: ``(code, t1 (3), t2 (3), arc, far)``."""
+    nw = (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+    dp, ds = _norm(p0, p1, p2), _norm(s0, s1, s2)
+    if dp < r or ds < r:
+        return (INSIDE, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+    # the line s + l (p - s) cuts the sphere with both roots in (0, 1)
+    d0, d1, d2 = p0 - s0, p1 - s1, p2 - s2
+    qa = _dot(d0, d1, d2, d0, d1, d2)
+    qb = 2.0 * _dot(s0, s1, s2, d0, d1, d2)
+    qc = ds * ds - r * r
+    disc = qb * qb - 4.0 * qa * qc
+    if not (qa > 0.0 and disc >= 0.0):
+        return nw
+    sq = math.sqrt(disc)
+    l1 = (-qb + sq) / (2.0 * qa)
+    l2 = (-qb - sq) / (2.0 * qa)
+    if not (l1 > 0.0 and l1 < 1.0 and l2 > 0.0 and l2 < 1.0):
+        return nw
+    u0, u1, u2 = _unit(d0, d1, d2)
+    mandatory = False
+    if sign != 0:  # quadrant gate
+        sp, ss = _dsign(_comp(p0, p1, p2, axis)), _dsign(_comp(s0, s1, s2, axis))
+        on = sp == sign or ss == sign
+        tt = _dot(p0, p1, p2, u0, u1, u2)
+        m0, m1, m2 = p0 - tt * u0, p1 - tt * u1, p2 - tt * u2
+        mand = _dot(m0, m1, m2, m0, m1, m2) < r * r and tt > 0.0 and tt < 1.0
+        alt = sp != ss and _dsign(_comp(m0, m1, m2, axis)) != sign
+        if on and not mand and not alt:
+            return nw
+        mandatory = on and mand
+    # plane of the wrap
+    h0, h1, h2 = _cross(u0, u1, u2, s0 / ds, s1 / ds, s2 / ds)
+    if _norm(h0, h1, h2) < 1e-12:  # line through the centre: a fixed plane containing it
+        a0, a1, a2 = abs(u0), abs(u1), abs(u2)
+        k = 0
+        if a1 < a0:
+            k = 1
+        if a2 < (a1 if k == 1 else a0):
+            k = 2
+        h0, h1, h2 = _cross(u0, u1, u2, 1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
+    n0, n1, n2 = _unit(h0, h1, h2)
+    a0, a1, a2, b0, b1, b2 = _sphere_tangents(p0, p1, p2, dp, n0, n1, n2, r)  # r1a, r1b
+    c0, c1, c2, e0, e1, e2 = _sphere_tangents(s0, s1, s2, ds, n0, n1, n2, r)  # r2a, r2b
+    rr = r * r
+    j1 = _dot(a0, a1, a2, c0, c1, c2) / rr
+    j2 = _dot(a0, a1, a2, e0, e1, e2) / rr
+    j3 = _dot(b0, b1, b2, c0, c1, c2) / rr
+    j4 = _dot(b0, b1, b2, e0, e1, e2) / rr
+    k1 = j1 > j2 and j1 > j3 and j1 > j4
+    k2 = not k1 and j2 > j3 and j2 > j4
+    k3 = not k1 and not k2 and j3 > j4
+    first_a, second_a = k1 or k2, k1 or k3
+    far = False
+    if sign != 0 and not (_dsign(_comp(p0, p1, p2, axis)) == sign and _dsign(_comp(s0, s1, s2, axis)) == sign):
+        # a point off the active side: each tangent point by its alignment with -(p + s) ...
+        g0, g1, g2 = _unit(-p0 - s0, -p1 - s1, -p2 - s2)
+        fa = _dot(a0, a1, a2, g0, g1, g2) > _dot(b0, b1, b2, g0, g1, g2)
+        sa = _dot(c0, c1, c2, g0, g1, g2) > _dot(e0, e1, e2, g0, g1, g2)
+        x0, x1, x2 = (a0, a1, a2) if fa else (b0, b1, b2)
+        y0, y1, y2 = (c0, c1, c2) if sa else (e0, e1, e2)
+        v0, v1, v2 = (x0 - p0) + (y0 - s0), (x1 - p1) + (y1 - s1), (x2 - p2) + (y2 - s2)
+        nv = _norm(v0, v1, v2)
+        w = _comp(v0, v1, v2, axis) / nv if nv > 0.0 else 0.0
+        if w * sign < 0.0:  # ... both flipped when the path points against the quadrant axis
+            fa, sa = not fa, not sa
+            x0, x1, x2 = (a0, a1, a2) if fa else (b0, b1, b2)
+            y0, y1, y2 = (c0, c1, c2) if sa else (e0, e1, e2)
+            v0, v1, v2 = (x0 - p0) + (y0 - s0), (x1 - p1) + (y1 - s1), (x2 - p2) + (y2 - s2)
+        far = _dot(x0 + y0, x1 + y1, x2 + y2, v0, v1, v2) < 0.0
+        first_a, second_a = fa, sa
+    x0, x1, x2 = (a0, a1, a2) if first_a else (b0, b1, b2)
+    y0, y1, y2 = (c0, c1, c2) if second_a else (e0, e1, e2)
+    ang = math.acos(_clip1(_dot(x0, x1, x2, y0, y1, y2) / rr))
+    if far:  # OpenSim's far-side wrap: angle = -(2 pi - angle), a negative arc
+        ang = -(_TWO_PI - ang)
+    return (MANDATORY if mandatory else WRAPPED, x0, x1, x2, y0, y1, y2, r * ang, 1.0 if far else 0.0)
+
+
+@numba.njit(_SPHERE_SIG, **_OPTIONS)
+def sphere_wrap(p, s, radius, axis, sign, out):
+    """Wrap the segment ``p -> s`` over a sphere of ``radius`` [m] at the origin (sphere frame).
+
+    Port of :func:`shoulder_pin.wrapping._sphere_core` (``inside="straight"``) for one segment; see the
+    module docstring for the arguments and ``out``. Returns OpenSim's code.
+    """
+    res = _sphere(p[0], p[1], p[2], s[0], s[1], s[2], radius, axis, sign)
+    code, out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = res
+    return code
+
+
+# ---------------------------------------------------------------------------------------- cylinder
+@_jit
+def _cyl_tangents(x0, x1, rho, r):
+    """The xy parts of the two tangent candidates of a point at distance ``rho`` from the axis."""
+    v0, v1 = x0 / rho, x1 / rho
+    u0, u1 = 0.0 - v1, v0  # e_z x v
+    f = r * r / rho
+    g = r * math.sqrt(max(1.0 - (r / rho) * (r / rho), 0.0))
+    b0, b1 = f * v0, f * v1
+    return b0 + g * u0, b1 + g * u1, b0 - g * u0, b1 - g * u1
+
+
+@_jit
+def _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far):
+    """``wrapping._slide`` for one segment: OpenSim's tangent heights ``z1``, ``z2``."""
+    f = rp / (rp + rs)
+    m0, m1, m2 = p0 + f * (s0 - p0), p1 + f * (s1 - p1), p2 + f * (s2 - p2)
+    x0, x1, x2 = _unit(p0, p1, p2 - m2)  # axis point (0, 0, m2)
+    y0, y1, y2 = _unit(s0, s1, s2 - m2)
+    c0, c1, c2 = _cross(x0, x1, x2, y0, y1, y2)
+    n0, n1, n2 = _unit(c0, c1, c2)
+    v0, v1, v2 = _unit(0.0 - n1, n0, 0.0)  # e_z x pn
+    e0, e1, e2 = m0 - r * v0, m1 - r * v1, m2 - (m2 + r * v2)  # mpt - apex candidate 1
+    d1 = (e0 * e0 + e1 * e1) + e2 * e2
+    e0, e1, e2 = m0 + r * v0, m1 + r * v1, m2 - (m2 - r * v2)  # mpt - apex candidate 2
+    d2 = (e0 * e0 + e1 * e1) + e2 * e2
+    if (d1 < d2) != far:
+        a0, a1, a2 = r * v0, r * v1, m2 + r * v2
+    else:
+        a0, a1, a2 = -(r * v0), -(r * v1), m2 - r * v2
+    x0, x1, x2 = _unit(p0 - a0, p1 - a1, p2 - a2)
+    y0, y1, y2 = _unit(s0 - a0, s1 - a1, s2 - a2)
+    c0, c1, c2 = _cross(x0, x1, x2, y0, y1, y2)
+    n0, n1, n2 = _unit(c0, c1, c2)
+    dpl = -_dot(p0, p1, p2, n0, n1, n2)
+    den = 20.0 * n2
+    steep = abs(den) >= 1e-5
+    z1p, ok1 = 0.0, False
+    z2p, ok2 = 0.0, False
+    if steep:
+        h = p2 - 10.0
+        tp = (-dpl - _dot(n0, n1, n2, q10, q11, 0.0 + h)) / den
+        ok1 = tp >= -1e-5 and tp <= 1 + 1e-5
+        z1p = h + 20.0 * tp
+        h = s2 - 10.0
+        tp = (-dpl - _dot(n0, n1, n2, q20, q21, 0.0 + h)) / den
+        ok2 = tp >= -1e-5 and tp <= 1 + 1e-5
+        z2p = h + 20.0 * tp
+    zp, zq = p2, s2
+    acc1 = ok1 and zq != 0.0 and abs(z1p - zq) < abs(zp - zq)
+    if zq != 0.0:
+        acc2 = ok2 and abs(z2p - zp) < abs(zq - zp)
+    else:
+        acc2 = ok2 and zp != zq
+    return (z1p if acc1 else zp), (z2p if acc2 else zq)
+
+
+@_jit
+def _off_tangent(ca, cb):
+    """The reference's test ``abs(acos(ca) - acos(cb)) > 0.1 deg``, with the same answer, mostly without acos.
+
+    Since ``|acos'| >= 1``, ``|acos(ca) - acos(cb)| >= |ca - cb|``; and it is at most
+    ``|ca - cb| / sqrt(1 - m^2)`` with ``m = max(|ca|, |cb|)``. Where these bounds decide with a margin
+    (1e-12 rad and 1e-9 relative: thousands of times the rounding of acos, < 1 ulp), the answer is the
+    literal test's; otherwise (about 7 % of the tests on the library's segments) the literal test runs.
+    """
+    d = abs(ca - cb)
+    if d > _THR + 1e-12:
+        return True
+    m = max(abs(ca), abs(cb))
+    if d < (_THR - 1e-12) * math.sqrt((1.0 - m) * (1.0 + m)) * (1.0 - 1e-9):
+        return False
+    return abs(math.acos(ca) - math.acos(cb)) > _THR
+
+
+@_jit
+def _iterate(p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk):
+    """``wrapping._iterate_tangency`` for one segment (a literal port): the iterated ``z1``, ``z2``.
+
+    The only change is that the 0.1 deg tangency test is :func:`_off_tangent` (same answers, fewer acos).
+    """
+    x = rk * sw
+    d0, d1 = a0 - p0, a1 - p1
+    e0, e1 = b0 - s0, b1 - s1
+    for _ in range(_ROUNDS):
+        axial = zb - za
+        n = np.floor(math.sqrt(x * x + axial * axial) / _STEP)
+        if n < 2.0:
+            break
+        t = 1.0 / n
+        # t1 against the spiral point at t
+        ang = sw * t
+        c, sn = math.cos(ang), math.sin(ang)
+        w0, w1, w2 = c * a0 - sn * a1, sn * a0 + c * a1, za + t * axial
+        d2 = za - p2
+        nn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        ca = d2 / nn if nn > 0.0 else 0.0
+        f0, f1, f2 = w0 - a0, w1 - a1, w2 - za
+        nn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        cb = f2 / nn if nn > 0.0 else 0.0
+        moved = False
+        za_new = za
+        if _off_tangent(ca, cb):
+            g0, g1 = w0 - p0, w1 - p1
+            gg = g0 * g0 + g1 * g1
+            if gg > 0.0:
+                u = (d0 * g0 + d1 * g1) / gg
+                za_new = za + 1.5 * (p2 + u * (w2 - p2) - za)
+                moved = True
+        # t2 against the spiral point at 1 - t (from the moved t1 and the old axial distance)
+        ang = sw * (1.0 - t)
+        c, sn = math.cos(ang), math.sin(ang)
+        w0, w1, w2 = c * a0 - sn * a1, sn * a0 + c * a1, za_new + (1.0 - t) * axial
+        d2 = zb - s2
+        nn = math.sqrt(e0 * e0 + e1 * e1 + d2 * d2)
+        ca = d2 / nn if nn > 0.0 else 0.0
+        f0, f1, f2 = w0 - b0, w1 - b1, w2 - zb
+        nn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        cb = f2 / nn if nn > 0.0 else 0.0
+        if _off_tangent(ca, cb):
+            g0, g1 = w0 - s0, w1 - s1
+            gg = g0 * g0 + g1 * g1
+            if gg > 0.0:
+                u = (e0 * g0 + e1 * g1) / gg
+                zb = zb + 1.5 * (s2 + u * (w2 - s2) - zb)
+                moved = True
+        za = za_new
+        if not moved:
+            break
+    return za, zb
+
+
+@_jit_inline
+def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
+    """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)``."""
+    nw = (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+    rp, rs = math.hypot(p0, p1), math.hypot(s0, s1)
+    if rp < r or rs < r:
+        return (INSIDE, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+    # closest approach of the line to the axis; a line parallel to the axis never cuts (it still wraps
+    # with a quadrant when both points are off the active side, as in the reference)
+    d0, d1, d2 = s0 - p0, s1 - p1, s2 - p2
+    dxy2 = d0 * d0 + d1 * d1
+    cuts = False
+    n0, n1, n2 = p0, p1, p2
+    if not dxy2 <= 2e-13 * _dot(d0, d1, d2, d0, d1, d2):
+        t12 = -(p0 * d0 + p1 * d1) / dxy2
+        n0, n1, n2 = p0 + t12 * d0, p1 + t12 * d1, p2 + t12 * d2
+        cuts = n0 * n0 + n1 * n1 < r * r and t12 > 0.0 and t12 < 1.0
+    if sign == 0:
+        if not cuts:
+            return nw
+        mandatory = True
+    else:
+        sp, ss = _dsign(_comp(p0, p1, p2, axis)), _dsign(_comp(s0, s1, s2, axis))
+        on = sp == sign or ss == sign
+        alt = sp != ss and _dsign(_comp(n0, n1, n2, axis)) != sign
+        if on and not cuts and not alt:
+            return nw
+        mandatory = on and cuts
+    a0, a1, b0, b1 = _cyl_tangents(p0, p1, rp, r)  # r1a, r1b (z = 0)
+    c0, c1, e0, e1 = _cyl_tangents(s0, s1, rs, r)  # r2a, r2b
+    far = False
+    long_wrap = False
+    if sign == 0:
+        j1 = _dot(a0, a1, 0.0, c0, c1, 0.0)
+        j2 = _dot(a0, a1, 0.0, e0, e1, 0.0)
+        j3 = _dot(b0, b1, 0.0, c0, c1, 0.0)
+        j4 = _dot(b0, b1, 0.0, e0, e1, 0.0)
+        k1 = j1 > j2 and j1 > j3 and j1 > j4
+        k2 = not k1 and j2 > j3 and j2 > j4
+        k3 = not k1 and not k2 and j3 > j4
+        first_a, second_a = k1 or k2, k1 or k3
+    else:
+        A1 = _dsign(_comp(a0, a1, 0.0 + p2, axis)) == sign
+        B1 = _dsign(_comp(b0, b1, 0.0 + p2, axis)) == sign
+        A2 = _dsign(_comp(c0, c1, 0.0 + s2, axis)) == sign
+        B2 = _dsign(_comp(e0, e1, 0.0 + s2, axis)) == sign
+        rr = r * r
+        alpha = math.acos(_clip1(_dot(a0, a1, 0.0, e0, e1, 0.0) / rr))
+        beta = math.acos(_clip1(_dot(b0, b1, 0.0, c0, c1, 0.0) / rr))
+        gt = alpha > beta
+        if A1 and B1:
+            first_a, far = not A2, (not gt) if A2 else gt
+        elif A1:
+            first_a, far = True, gt
+        elif B1 or A2:
+            first_a, far = False, not gt
+        elif B2:
+            first_a, far = True, gt
+        else:
+            first_a, far = gt, True
+        second_a = not first_a
+        x0, x1 = (a0, a1) if first_a else (b0, b1)
+        y0, y1 = (c0, c1) if second_a else (e0, e1)
+        long_wrap = _dot(x0 + y0, x1 + y1, 0.0, ((x0 - p0) + y0) - s0, ((x1 - p1) + y1) - s1, 0.0) < 0.0
+    q10, q11 = (a0, a1) if first_a else (b0, b1)
+    q20, q21 = (c0, c1) if second_a else (e0, e1)
+    z1, z2 = _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far)
+    half = 0.5 * length
+    if (z1 < -half or z1 > half) and (z2 < -half or z2 > half):
+        return nw  # OpenSim: both tangent points beyond the end caps (the code stays "no wrap")
+    ths = math.atan2(q10 * q21 - q11 * q20, _dot(q10, q11, 0.0, q20, q21, 0.0))
+    sweep = -(_TWO_PI - ths) if long_wrap else ths
+    theta = abs(sweep)
+    if method == ITERATED:
+        z1, z2 = _iterate(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, sweep, z1, z2, r)
+    elif method == GEODESIC:  # unrolled cylinder: the path is straight in (arc length, z)
+        l1 = math.sqrt(max(rp * rp - r * r, 0.0))
+        H = l1 + r * theta + math.sqrt(max(rs * rs - r * r, 0.0))
+        dz = s2 - p2
+        if H > 0.0:
+            z1 = p2 + dz * l1 / H
+            z2 = p2 + dz * (l1 + r * theta) / H
+        else:
+            z1, z2 = p2, s2
+    return (MANDATORY if mandatory else WRAPPED, q10, q11, 0.0 + z1, q20, q21, 0.0 + z2,
+            math.hypot(r * theta, z2 - z1), sweep)
+
+
+@numba.njit(_CYLINDER_SIG, **_OPTIONS)
+def cylinder_wrap(p, s, radius, length, axis, sign, method, out):
+    """Wrap the segment ``p -> s`` over a cylinder (axis local z, ``length`` along z) [m].
+
+    Port of :func:`shoulder_pin.wrapping._cylinder_core` (``inside="straight"``,
+    ``long_wrap_rule="opensim"``) for one segment; ``method`` is :data:`OPENSIM`, :data:`ITERATED` or
+    :data:`GEODESIC` (any other value: OPENSIM). See the module docstring for the other arguments and
+    ``out``. Returns OpenSim's code.
+    """
+    res = _cylinder(p[0], p[1], p[2], s[0], s[1], s[2], radius, length, axis, sign, method)
+    code, out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = res
+    return code

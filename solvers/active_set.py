@@ -1,0 +1,167 @@
+"""Warm start by active set for a diagonal-Hessian QP whose data change a little between calls (control ticks).
+
+The statics QP has a diagonal Hessian (a weighted sum of squares). For a guessed active set — the
+variables fixed at a bound (F), the inequality rows ``C x ≤ u`` at their bound (a) — the KKT system
+reduces, through ``x_f = −D (g_f + M_fᵀ λ)`` with ``D = H_ff⁻¹`` and ``M = [A; C_a]``, to the small
+Schur system ``(M_f D M_fᵀ) λ = −(b_M − M_F x_F) − M_f D g_f`` (size n_eq + |a|, Cholesky). The result is
+accepted only if it satisfies every KKT condition to ``tol``: free variables within their bounds,
+inactive rows ``≤ u``, active-row multipliers ``z ≥ 0``, and the fixed variables' bound multipliers of
+the right sign (ProxSuite's convention ``Hx + g + Aᵀy + Cᵀz + z_box = 0``). It is then the exact
+solution of the QP (strictly convex: unique). Otherwise the caller solves with ProxSuite and takes the
+new active set from its multipliers (:func:`active_set_from_multipliers`). Along a smooth trajectory
+the active set rarely changes, so most ticks cost one small Cholesky instead of an interior solve.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = ["active_set_from_multipliers", "solve_with_active_set"]
+
+_REFINE = 3  # refinement steps of the multipliers
+
+
+@njit(cache=True)
+def _chol_solve(L, k, rhs, out):
+    """Solve ``L Lᵀ out = rhs`` (``L`` lower triangle of the first k rows; ``out`` may be ``rhs``)."""
+    for p in range(k):
+        acc = rhs[p]
+        for t in range(p):
+            acc -= L[p, t] * out[t]
+        out[p] = acc / L[p, p]
+    for p in range(k - 1, -1, -1):
+        acc = out[p]
+        for t in range(p + 1, k):
+            acc -= L[t, p] * out[t]
+        out[p] = acc / L[p, p]
+
+
+@njit(cache=True)
+def active_set_from_multipliers(z, z_box, lb, ub, threshold, fixed, active):
+    """Active set of a solution: ``fixed`` (n,) −1 at lb / +1 at ub / 0 free; ``active`` (n_in,) rows at u."""
+    for j in range(fixed.shape[0]):
+        if z_box[j] < -threshold and math.isfinite(lb[j]):
+            fixed[j] = -1
+        elif z_box[j] > threshold and math.isfinite(ub[j]):
+            fixed[j] = 1
+        else:
+            fixed[j] = 0
+    for i in range(active.shape[0]):
+        active[i] = z[i] > threshold
+
+
+@njit(cache=True)
+def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r):
+    """Solve the QP (diagonal ``h`` (n,)) on the given active set; True if every KKT condition holds.
+
+    Outputs ``x`` (n,), ``z`` (n_in,), ``z_box`` (n,); scratch ``lam`` (n_eq + n_in,), ``rows``
+    (n_eq + n_in,) int, ``W`` (n_eq + n_in, n), ``S`` (n_eq + n_in, n_eq + n_in), ``r`` (n_eq + n_in,).
+    """
+    n, n_eq, n_in = h.shape[0], A.shape[0], C.shape[0]
+    for j in range(n):
+        if fixed[j] == -1:
+            x[j] = lb[j]
+        elif fixed[j] == 1:
+            x[j] = ub[j]
+        else:
+            x[j] = 0.0
+            if not h[j] > 0.0:
+                return False
+    k = 0
+    for i in range(n_eq):
+        rows[k] = i
+        k += 1
+    for i in range(n_in):
+        if active[i]:
+            rows[k] = n_eq + i
+            k += 1
+    # W = M_f D^½ (rows of M over the free columns), S = W Wᵀ, r = −(c − M_F x_F) − M_f D g_f
+    for p in range(k):
+        ip = rows[p]
+        c = b[ip] if ip < n_eq else u[ip - n_eq]
+        acc = -c
+        for j in range(n):
+            mp = A[ip, j] if ip < n_eq else C[ip - n_eq, j]
+            if fixed[j] == 0:
+                W[p, j] = mp / math.sqrt(h[j])
+                acc -= mp * g[j] / h[j]
+            else:
+                W[p, j] = 0.0
+                acc += mp * x[j]
+        r[p] = acc
+    for p in range(k):
+        for q in range(p + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += W[p, j] * W[q, j]
+            S[p, q] = acc
+    # Cholesky S = L Lᵀ in place (lower triangle); a tiny pivot means dependent rows: give up
+    for p in range(k):
+        for q in range(p + 1):
+            acc = S[p, q]
+            for t in range(q):
+                acc -= S[p, t] * S[q, t]
+            if p == q:
+                if not acc > 1e-14 * max(1.0, abs(S[p, p])):
+                    return False
+                S[p, p] = math.sqrt(acc)
+            else:
+                S[p, q] = acc / S[q, q]
+    _chol_solve(S, k, r, lam)
+    for j in range(n):  # x_f = −D (g_f + M_fᵀ λ)
+        if fixed[j] == 0:
+            acc = g[j]
+            for p in range(k):
+                ip = rows[p]
+                acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * lam[p]
+            x[j] = -acc / h[j]
+    # iterative refinement against M x = c, updating x by increments: the contact columns' tiny
+    # regularisation makes D span ~10 orders, and x_f recomputed from scratch loses ~1e-7 N·m to cancellation
+    for _ in range(_REFINE):
+        for p in range(k):
+            ip = rows[p]
+            acc = -(b[ip] if ip < n_eq else u[ip - n_eq])
+            for j in range(n):
+                acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * x[j]
+            r[p] = acc
+        _chol_solve(S, k, r, r)
+        for p in range(k):
+            lam[p] += r[p]
+        for j in range(n):
+            if fixed[j] == 0:
+                acc = 0.0
+                for p in range(k):
+                    ip = rows[p]
+                    acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * r[p]
+                x[j] -= acc / h[j]
+    for i in range(n_in):
+        z[i] = 0.0
+    for p in range(k):
+        if rows[p] >= n_eq:
+            z[rows[p] - n_eq] = lam[p]
+            if lam[p] < -tol:  # active rows push: z ≥ 0
+                return False
+    # free variables within their bounds; z_box_F = −(h x + g + Mᵀ λ) on F
+    for j in range(n):
+        acc = g[j]
+        for p in range(k):
+            ip = rows[p]
+            acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * lam[p]
+        if fixed[j] == 0:
+            z_box[j] = 0.0
+            if x[j] < lb[j] - tol or x[j] > ub[j] + tol:
+                return False
+        else:
+            z_box[j] = -(h[j] * x[j] + acc)
+            if (fixed[j] == -1 and z_box[j] > tol) or (fixed[j] == 1 and z_box[j] < -tol):
+                return False
+    for i in range(n_in):  # inactive rows satisfied
+        if not active[i]:
+            acc = 0.0
+            for j in range(n):
+                acc += C[i, j] * x[j]
+            if acc > u[i] + tol:
+                return False
+    return True
