@@ -5,7 +5,12 @@ quaternions the way an IMU fusion would report them, 1 kg in the hand, at ``--ra
 ticks. Each tick has ``1/rate`` seconds; a tick that takes longer is a missed deadline. The loop keeps
 going after a miss (a controller would hold the last command), and prints p50/p99 latency and misses.
 
-    python examples/control_loop.py --rate 500 --ticks 200
+The quaternions go to the solver packed as the Pinocchio configuration ``q`` (14,) — SC, AC, GH
+quaternions (x, y, z, w), elbow flexion, pronation [rad] — the fastest input (``--input q``, default);
+``--input dict`` passes them as ``{"sc": quat, "ac": quat, "gh": quat}`` (validated and converted
+through a Posture, ~0.1 ms more). One tick before the loop sets the solver up (a controller's init).
+
+    python examples/control_loop.py --rate 500 --ticks 2000
 """
 
 from __future__ import annotations
@@ -40,12 +45,17 @@ def recorded_trajectory(model, ticks: int, rate: float, seed: int = 0) -> list[d
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rate", type=float, default=500.0, help="loop rate [Hz]")
-    parser.add_argument("--ticks", type=int, default=200, help="number of ticks")
+    parser.add_argument("--ticks", type=int, default=2000, help="number of ticks")
+    parser.add_argument("--input", choices=("q", "dict"), default="q", help="how the quaternions are passed")
     args = parser.parse_args(argv)
     model = load_model()
     frames = recorded_trajectory(model, args.ticks, args.rate)
+    if args.input == "q":
+        elbow, pro_sup = 0.0, model.coordinates["pro_sup"]["default"]
+        frames = [np.concatenate([f["sc"], f["ac"], f["gh"], [elbow, pro_sup]]) for f in frames]
     solver = RealtimeSolver(model, max_iter=200)
     load = [HandLoad(1.0)]
+    solver.solve(frames[0], load)  # set-up tick (ProxSuite's first factorization), before the loop starts
     budget = 1.0 / args.rate
     latencies, missed, statuses = [], 0, {}
     for frame in frames:
@@ -58,7 +68,8 @@ def main(argv=None) -> int:
     lat = np.array(latencies) * 1e3
     print(f"{args.ticks} ticks at {args.rate:g} Hz (budget {1e3 * budget:.2f} ms): latency p50 {np.percentile(lat, 50):.2f} ms, "
           f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms; missed deadlines {missed} "
-          f"({100 * missed / args.ticks:.0f} %); statuses {statuses}")
+          f"({100 * missed / args.ticks:.1f} %); statuses {statuses}; {solver.n_active_set_ticks} ticks solved on "
+          "the previous active set")
     top = np.argsort(-solver.result.activations)[:3]
     print("last tick: " + ", ".join(f"{model.muscle_names[i]} {solver.result.activations[i]:.2f}" for i in top)
           + f"; GH force {np.linalg.norm(solver.result.gh_force):.0f} N")

@@ -10,17 +10,15 @@ from __future__ import annotations
 import os
 import platform
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from shoulder_pin.hill import muscle_capacity
 from shoulder_pin.loads import HandLoad
 from shoulder_pin.model import Model
-from shoulder_pin.moment_arms import moment_arms_from_paths
 from shoulder_pin.olo import sweep_many
 from shoulder_pin.paths import compute_paths
-from shoulder_pin.posture import forward_kinematics
 from shoulder_pin.realtime import RealtimeSolver
 from shoulder_pin.solvers import ProxQPSolver
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
@@ -67,6 +65,31 @@ def _time(fn: Callable[[Any], Any], items: list) -> list[float]:
     return out
 
 
+def _realtime_stages(rt: RealtimeSolver, qs: list[np.ndarray], loads: list) -> dict[str, list[float]]:
+    """Per-stage times [s] of the real-time tick (RealtimeProblem's stages, then the tick's QP solve)."""
+    pr = rt.problem
+    names = ("kinematics", "paths", "moment_arms", "capacity", "qp_build", "qp_solve")
+    out: dict[str, list[float]] = {k: [] for k in names}
+    clock = time.perf_counter
+    for q in qs:
+        t0 = clock()
+        pr.kinematics(q)
+        t1 = clock()
+        pr.paths()
+        t2 = clock()
+        pr.moment_arms()
+        t3 = clock()
+        pr.capacity()
+        t4 = clock()
+        pr.assemble(loads)
+        t5 = clock()
+        rt._solve_qp()
+        t6 = clock()
+        for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+            out[name].append(dt)
+    return out
+
+
 def _walk_resolve_us(model: Model, posture: Any) -> dict[str, float]:
     """Re-solve after a change of b along a 1° load-orientation sweep (2 kg at the elbow), by the
     active-set walk (ProxSuite when the active set changes): p50 / p99 / max [µs], fallback share."""
@@ -92,41 +115,51 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
                    progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Time each stage over the trajectory; the OLO sweep; the paper's whole OLO study (estimate or full).
 
-    Returns the ``shoulder-pin bench --json`` object: ``machine``, ``stages`` {stage: p50/p99/max µs},
-    ``end_to_end_us``, ``qp_solve_us`` (warm re-solve after a right-hand-side change), ``olo_ms``
-    (one 1° sweep, one magnitude), ``olo_study_s`` (61 postures × 12 magnitudes × 360 orientations on
-    all CPUs: measured when ``study`` else extrapolated from every 8th posture) and ``olo_study_measured``.
+    Returns the ``shoulder-pin bench --json`` object:
+
+    * ``machine``; ``stages`` {stage: p50/p99/max µs}: the real-time tick's stages (``kinematics``,
+      ``paths``, ``moment_arms``, ``capacity``, ``qp_build``, ``qp_solve``, ``end_to_end`` =
+      :meth:`RealtimeSolver.solve` with a (14,) ``q``), the plain :func:`~shoulder_pin.statics.solve`
+      path (``solve_paths``, ``solve_qp_build``, ``solve_end_to_end``) and ``numpy_paths`` (the numpy
+      reference engine, on 50 of the postures);
+    * ``end_to_end_us`` and ``qp_solve_us``: the real-time tick and its warm QP solve (the previous
+      tick's active set, ProxSuite when it changed; ``active_set_share`` of the ticks took the former);
+      ``proxsuite_resolve_us``: a warm ProxSuite re-solve after a change of b; ``qp_resolve_walk_us``:
+      :class:`~shoulder_pin.solvers.RhsContinuation` along a load sweep;
+    * ``olo_ms``: :meth:`RealtimeSolver.olo` with a 1° sweep (``olo_5deg_ms`` with 5°), ``olo_sweep_ms``:
+      :func:`~shoulder_pin.olo.sweep_many` at 1°, one magnitude;
+    * ``olo_study_s``: 61 postures × 12 magnitudes × 360 orientations on all CPUs, measured when
+      ``study`` else extrapolated from a sample, and ``olo_study_measured``.
     """
     say = progress or (lambda s: None)
     postures = trajectory(model, n)
     loads = [HandLoad(1.0)]
     opts = StaticsOptions()
-    stages: dict[str, dict[str, float]] = {}
-    say("kinematics")
-    stages["kinematics"] = percentiles_us(_time(lambda p: forward_kinematics(model, p), postures))
-    say("paths")
-    stages["paths"] = percentiles_us(_time(lambda p: compute_paths(model, p), postures))
+    qs = [np.array(p.q) for p in postures]
+    # --- the real-time path (RealtimeSolver): one pass for warm-up, then timed
+    say("real-time stages")
+    rt = RealtimeSolver(model)
+    for q in qs:
+        rt.solve(q, loads)
+    stages = {k: percentiles_us(v) for k, v in _realtime_stages(rt, qs, loads).items()}
+    say("real-time end to end")
+    rt = RealtimeSolver(model)
+    stages["end_to_end"] = percentiles_us(_time(lambda q: rt.solve(q, loads), qs))
+    active_share = rt.n_active_set_ticks / max(1, rt.result.tick - 1)
+    # --- the plain solve() path (a MusclePaths object, build_problem, a cold ProxSuite solve)
+    say("solve() stages")
+    stages["solve_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p), postures))
     paths = [compute_paths(model, p) for p in postures]
     pairs = list(zip(postures, paths))
-    say("moment arms")
-    stages["moment_arms"] = percentiles_us(_time(lambda pp: moment_arms_from_paths(model, pp[0], pp[1], include_forearm=True), pairs))
-    say("capacity")
-    stages["capacity"] = percentiles_us(_time(lambda pp: muscle_capacity(model, pp[1].lengths, opts.passive), pairs))
-    say("qp build")
-    stages["qp_build"] = percentiles_us(_time(lambda pp: build_problem(model, pp[0], loads, opts, paths=pp[1]), pairs))
-    problems = [build_problem(model, p, loads, opts, paths=pa) for p, pa in pairs]
+    stages["solve_qp_build"] = percentiles_us(_time(lambda pp: build_problem(model, pp[0], loads, opts, paths=pp[1]), pairs))
+    stages["solve_end_to_end"] = percentiles_us(_time(lambda p: solve(model, p, loads), postures))
+    say("numpy reference paths")
+    sample = postures[:: max(1, len(postures) // 50)]
+    stages["numpy_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p, engine="numpy"), sample))
+    problems = [build_problem(model, p, loads, opts, paths=pa) for p, pa in pairs[:: max(1, len(pairs) // 50)]]
     qp0 = problems[0].qp
     fast = ProxQPSolver(qp0.n, qp0.n_eq, qp0.n_in, **PROXQP_DEFAULTS)
-    say("qp solve")
-
-    def solve_pose(problem: Any) -> None:
-        fast.setup(problem.qp)
-        fast.solve(warm_start=True)
-
-    stages["qp_solve"] = percentiles_us(_time(solve_pose, problems))
-    say("end to end")
-    stages["end_to_end"] = percentiles_us(_time(lambda p: solve(model, p, loads), postures))
-    # warm re-solve after a change of b only (a load sweep at one posture)
+    # warm ProxSuite re-solve after a change of b only (a load change at one posture)
     fast.setup(qp0)
     fast.solve(warm_start=False)
     rng = np.random.default_rng(0)
@@ -136,17 +169,16 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
         fast.update(b=b)
         fast.solve(warm_start=True)
 
-    qp_solve = percentiles_us(_time(resolve, bs))
+    proxsuite_resolve = percentiles_us(_time(resolve, bs))
     say("active-set walk")
     walk_us = _walk_resolve_us(model, postures[len(postures) // 2])
     say("real-time olo")
-    rt = RealtimeSolver(model)
-    rt.solve(postures[len(postures) // 4], loads)
-    rt_olo = [t * 1e3 for t in _time(lambda _: rt.olo("DeltoideusScapula_M", 2.0, step_deg=5.0), list(range(olo_repeats)))]
+    rt.solve(qs[len(qs) // 4], loads)
+    olo_1 = [t * 1e3 for t in _time(lambda _: rt.olo("DeltoideusScapula_M", 2.0), list(range(olo_repeats)))]
+    olo_5 = [t * 1e3 for t in _time(lambda _: rt.olo("DeltoideusScapula_M", 2.0, step_deg=5.0), list(range(olo_repeats)))]
     say("olo sweep")
     mid = postures[len(postures) // 4]
-    olo = [t * 1e3 for t in _time(lambda _: sweep_many(model, mid, [2.0]), list(range(olo_repeats)))]
-    olo_ms = {"p50": float(np.percentile(olo, 50)), "p99": float(np.percentile(olo, 99)), "max": float(max(olo))}
+    sweep = [t * 1e3 for t in _time(lambda _: sweep_many(model, mid, [2.0]), list(range(olo_repeats)))]
     say("olo study")
     masses = list(np.arange(0.5, 6.01, 0.5))
     study_postures = [model.rhythm_posture(e, 0.0) for e in np.arange(20.0, 80.01, 1.0)]
@@ -156,16 +188,24 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     run_olo_study(model, sample, masses, workers=workers)
     elapsed = time.perf_counter() - t0
     study_s = elapsed if study else elapsed * len(study_postures) / len(sample)
-    e2e = stages["end_to_end"]
+    e2e, qps = stages["end_to_end"], stages["qp_solve"]
+
+    def ms(v: list[float]) -> dict[str, float]:
+        return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)), "max": float(max(v))}
+
     return {
         "machine": machine_info(),
         "n_postures": n,
         "stages": stages,
         "end_to_end_us": {"p50": e2e["p50_us"], "p99": e2e["p99_us"], "max": e2e["max_us"]},
-        "qp_solve_us": {"p50": qp_solve["p50_us"], "p99": qp_solve["p99_us"], "max": qp_solve["max_us"]},
+        "qp_solve_us": {"p50": qps["p50_us"], "p99": qps["p99_us"], "max": qps["max_us"]},
+        "active_set_share": float(active_share),
+        "proxsuite_resolve_us": {"p50": proxsuite_resolve["p50_us"], "p99": proxsuite_resolve["p99_us"],
+                                 "max": proxsuite_resolve["max_us"]},
         "qp_resolve_walk_us": walk_us,
-        "realtime_olo_ms": {"p50": float(np.percentile(rt_olo, 50)), "max": float(max(rt_olo)), "step_deg": 5.0},
-        "olo_ms": olo_ms,
+        "olo_ms": {**ms(olo_1), "step_deg": 1.0},
+        "olo_5deg_ms": {**ms(olo_5), "step_deg": 5.0},
+        "olo_sweep_ms": ms(sweep),
         "olo_study_s": float(study_s),
         "olo_study_measured": bool(study),
         "olo_study_workers": workers,

@@ -329,18 +329,23 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return 0
     m = out["machine"]
     print(f"{m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}; {out['n_postures']} postures")
-    print(f"{'stage':<14}{'p50 [µs]':>11}{'p99 [µs]':>11}{'max [µs]':>11}")
+    print(f"{'stage':<18}{'p50 [µs]':>11}{'p99 [µs]':>11}{'max [µs]':>11}")
     for name, st in out["stages"].items():
-        print(f"{name:<14}{st['p50_us']:11.1f}{st['p99_us']:11.1f}{st['max_us']:11.1f}")
-    q = out["qp_solve_us"]
-    print(f"warm QP re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
+        print(f"{name:<18}{st['p50_us']:11.1f}{st['p99_us']:11.1f}{st['max_us']:11.1f}")
+    st = out["stages"]
+    muscle = sum(st[k]["p50_us"] for k in ("paths", "moment_arms", "capacity"))
+    print(f"real-time tick: paths + moment arms + capacities {muscle:.0f} µs (sum of p50s); "
+          f"its QP by the previous active set on {100 * out['active_set_share']:.0f} % of ticks")
+    q = out["proxsuite_resolve_us"]
+    print(f"warm ProxSuite re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
     w = out["qp_resolve_walk_us"]
-    print(f"re-solve along a 1° load sweep (active-set walk, ProxSuite on {100 * w['fallback_share']:.0f} % of steps): "
+    print(f"RhsContinuation along a 1° load sweep (ProxSuite on {100 * w['fallback_share']:.0f} % of steps): "
           f"p50 {w['p50_us']:.1f} µs, p99 {w['p99_us']:.1f} µs")
-    r = out["realtime_olo_ms"]
-    print(f"RealtimeSolver.olo at {r['step_deg']:g}° steps: p50 {r['p50']:.1f} ms")
-    o = out["olo_ms"]
-    print(f"OLO sweep (360 orientations, one load): p50 {o['p50']:.1f} ms, max {o['max']:.1f} ms")
+    for key in ("olo_ms", "olo_5deg_ms"):
+        r = out[key]
+        print(f"RealtimeSolver.olo at {r['step_deg']:g}° steps: p50 {r['p50']:.2f} ms, max {r['max']:.2f} ms")
+    o = out["olo_sweep_ms"]
+    print(f"sweep_many (360 orientations, one load): p50 {o['p50']:.1f} ms, max {o['max']:.1f} ms")
     kind = ("measured" if out["olo_study_measured"] else "extrapolated from a sample") + f", {out['olo_study_workers']} workers"
     print(f"paper's OLO study (61 postures × 12 loads × 360): {out['olo_study_s']:.1f} s ({kind})")
     return 0

@@ -14,8 +14,9 @@ activation comes out of the same solves.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -23,10 +24,20 @@ from shoulder_pin.errors import ShoulderPinError
 from shoulder_pin.hill import hill_parameters
 from shoulder_pin.loads import PointForce, generalized_force
 from shoulder_pin.model import BODIES, Model
-from shoulder_pin.olo_curves import OLOResult, circular_mean_deg, circular_regression, circular_spread_deg, \
-    optimal_load_orientation_curve
+from shoulder_pin.olo_curves import (
+    OLOResult,
+    circular_mean_deg,
+    circular_regression,
+    circular_spread_deg,
+    optimal_load_orientation_curve,
+)
 from shoulder_pin.posture import Posture, forward_kinematics
-from shoulder_pin.solvers import QPProblem, RhsContinuation
+from shoulder_pin.solvers import ProxQPSolver, QPProblem
+from shoulder_pin.solvers.active_set import (
+    ActiveSetWorkspace,
+    active_set_from_multipliers,
+    sweep_right_hand_sides,
+)
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
 
 __all__ = [
@@ -42,9 +53,14 @@ __all__ = [
     "olo_cluster",
     "optimal_load_orientation",
     "orientation_sweep",
+    "orientations",
     "sweep_many",
+    "sweeps_of_problem",
     "training_comparison",
 ]
+
+#: active-set changes one orientation may make before the sweep falls back to ProxSuite
+_WALK_MAX_CHANGES = 12
 
 #: paper 000: load magnitudes 0.5, 1.0, …, 6.0 kg
 DEFAULT_MASSES = tuple(np.round(np.arange(0.5, 6.01, 0.5), 2))
@@ -79,9 +95,11 @@ def group_activation(model: Model, activations: np.ndarray, muscle: str) -> np.n
     return activations[..., idx] @ (w / w.sum())
 
 
-def load_frame(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(elbow point, long axis u, reference e_ref), thorax frame, of the OLO load at this posture."""
-    data = forward_kinematics(model, posture)
+def load_frame(model: Model, posture: Posture | None, data: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(elbow point, long axis u, reference e_ref), thorax frame, of the OLO load at this posture
+    (or of Pinocchio ``data`` whose frame placements are already computed)."""
+    if data is None:
+        data = forward_kinematics(model, posture)
     elbow = data.oMf[model.frame_ids["centelbow"]].translation.copy()
     M_h = data.oMf[model.frame_ids["humerus"]]
     u = elbow - M_h.translation
@@ -106,34 +124,116 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     local refinement); OLO detection needs a full, evenly spaced circle. ``paths``: the posture's
     already computed :class:`~shoulder_pin.paths.MusclePaths` (e.g. from the same control tick).
     """
-    if phi_deg is None and not (np.isfinite(step_deg) and 0 < step_deg <= 90
-                                and abs(360.0 / step_deg - round(360.0 / step_deg)) < 1e-9):
-        raise ShoulderPinError(f"step_deg must divide 360 and lie in (0, 90], got {step_deg}")
     masses = [float(m) for m in masses]
     if not all(np.isfinite(m) and m >= 0 for m in masses):
         raise ShoulderPinError(f"masses must be finite and ≥ 0 kg, got {masses}")
-    problem, qp, (elbow, u, e_ref) = load_sweep_problem(model, posture, StaticsOptions(**options), paths=paths)
-    phi = np.arange(0.0, 360.0, step_deg) if phi_deg is None else np.asarray(phi_deg, dtype=float) % 360.0
+    opts = StaticsOptions(**options)
+    problem = build_problem(model, posture, (), opts, paths=paths)
+    elbow, u, e_ref = load_frame(model, posture)
+    db, du = _load_sensitivity(model, posture, problem, elbow)
+    phi = orientations(step_deg, phi_deg)
+    return sweeps_of_problem(model, problem.qp, db, du, problem.slices["a"], masses, phi, (elbow, u, e_ref))
+
+
+def orientations(step_deg: float = 1.0, phi_deg: Sequence[float] | None = None) -> np.ndarray:
+    """Load orientations [deg]: ``phi_deg`` (mod 360) or the full circle at ``step_deg`` (must divide 360)."""
+    if phi_deg is None:
+        if not (np.isfinite(step_deg) and 0 < step_deg <= 90 and abs(360.0 / step_deg - round(360.0 / step_deg)) < 1e-9):
+            raise ShoulderPinError(f"step_deg must divide 360 and lie in (0, 90], got {step_deg}")
+        return np.arange(0.0, 360.0, step_deg)
+    phi = np.asarray(phi_deg, dtype=float) % 360.0
     if not np.all(np.isfinite(phi)):
         raise ShoulderPinError("phi_deg must be finite")
-    dirs = load_directions(u, e_ref, phi)
+    return phi
+
+
+def sweeps_of_problem(model: Model, qp: QPProblem, db: np.ndarray, du: np.ndarray, activations: slice,
+                      masses: Sequence[float], phi_deg: np.ndarray, frame: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      active_set: tuple[np.ndarray, np.ndarray] | None = None) -> list[OrientationSweep]:
+    """Orientation sweeps of an unloaded pose QP ``qp`` whose ``b`` and ``u`` change by ``db f``, ``du f``
+    for an elbow force ``f`` [N, thorax]; ``frame`` = (elbow point, long axis u, reference e_ref).
+
+    ``active_set`` (``fixed`` (n,) int8, ``active`` (n_in,) bool), e.g. a control tick's, is a first guess
+    for the walk (every point is checked against the KKT conditions whatever the guess).
+    """
+    elbow, u, e_ref = frame
+    dirs = load_directions(u, e_ref, phi_deg)
     g = float(np.linalg.norm(model.gravity))
-    walk = RhsContinuation(qp, **PROXQP_DEFAULTS)  # active-set walk, ProxSuite when the active set changes
-    sl = problem.slices["a"]
+    sweeper = _RhsSweep(qp, db, du)
+    if active_set is not None and sweeper.walk:
+        np.copyto(sweeper.ws.fixed, active_set[0])
+        np.copyto(sweeper.ws.active, active_set[1])
+        sweeper.have_active_set = True
     out = []
-    b = np.array(qp.b)
     for mass in masses:
-        acts = np.zeros((len(phi), model.n_muscles))
-        status, worst = [], 0.0
-        for k, d in enumerate(dirs):
-            b[-3:] = mass * g * d  # only the rows s = f change
-            res = walk.solve(b)
-            acts[k] = np.clip(res.x[sl], 0.0, 1.0)
-            status.append(res.status)
-            if res.status == "optimal":
-                worst = max(worst, res.primal_residual)
-        out.append(OrientationSweep(phi, acts, tuple(status), mass, dirs, elbow, u, e_ref, worst, model.muscle_names))
+        X, status, worst = sweeper.solve(mass * g * dirs)
+        acts = np.clip(X[:, activations], 0.0, 1.0)
+        out.append(OrientationSweep(phi_deg, acts, tuple(status), mass, dirs, elbow, u, e_ref, worst, model.muscle_names))
     return out
+
+
+def _load_sensitivity(model: Model, posture: Posture, problem: Any, elbow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(db, du)``: rates of the QP's ``b`` (kept rows) and ``u`` (cone rows) per elbow force [N, thorax]."""
+    data = forward_kinematics(model, posture)
+    body = BODIES.index("humerus")
+    Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
+    db = -problem.row_selection @ Jt  # (k_eq, 3)
+    du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
+    return db, du
+
+
+class _RhsSweep:
+    """One pose's QP for many loads ``b = b0 + db f``, ``u = u0 + du f``: the active-set walk of
+    :func:`shoulder_pin.solvers.active_set.sweep_right_hand_sides` (each point from the previous point's
+    active set, checked against every KKT condition), a cold ProxSuite solve where it fails."""
+
+    def __init__(self, qp: QPProblem, db: np.ndarray, du: np.ndarray):
+        self.qp, self.db, self.du = qp, np.ascontiguousarray(db), np.ascontiguousarray(du)
+        self.h = np.ascontiguousarray(np.diagonal(qp.H))
+        self.walk = bool(np.all(qp.H == np.diag(self.h))) and bool(np.all(np.isneginf(qp.l)))
+        self.ws = ActiveSetWorkspace(qp.n, qp.n_eq, qp.n_in)
+        self.solver: ProxQPSolver | None = None  # set up on the first fallback
+        self.have_active_set = False
+        self.n_points = self.n_fallbacks = 0
+
+    def _proxsuite(self, f: np.ndarray) -> tuple[np.ndarray, str]:
+        qp = self.qp
+        if self.solver is None:
+            self.solver = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS)
+            self.solver.setup(qp)
+        self.solver.update(b=qp.b + self.db @ f, u=qp.u + self.du @ f)
+        res = self.solver.solve(warm_start=False)  # cold: reproducible run to run
+        self.n_fallbacks += 1
+        self.have_active_set = self.walk and res.status == "optimal"
+        if self.have_active_set:
+            ws = self.ws
+            active_set_from_multipliers(np.asarray(res.z), np.asarray(res.z_box), qp.lb, qp.ub, PROXQP_DEFAULTS["eps_abs"],
+                                        ws.fixed, ws.active)
+        return np.asarray(res.x), res.status
+
+    def solve(self, F: np.ndarray) -> tuple[np.ndarray, list[str], float]:
+        """Solutions (K, n), statuses and the largest equality residual [N·m] for the loads ``F`` (K, 3)."""
+        qp, ws = self.qp, self.ws
+        K = len(F)
+        F = np.ascontiguousarray(F, dtype=float)
+        X = np.zeros((K, qp.n))
+        status = ["optimal"] * K
+        k = 0
+        while k < K:
+            if self.walk and self.have_active_set:
+                k = sweep_right_hand_sides(self.h, qp.g, qp.A, qp.b, self.db, qp.C, qp.u, self.du, qp.lb, qp.ub, F, k,
+                                           ws.fixed, ws.active, PROXQP_DEFAULTS["eps_abs"], _WALK_MAX_CHANGES, X, ws.b,
+                                           ws.u, ws.lam, ws.z, ws.z_box, ws.rows, ws.W, ws.S, ws.r)
+                if k == K:
+                    break
+            X[k], status[k] = self._proxsuite(F[k])
+            k += 1
+        self.n_points += K
+        ok = np.array([s == "optimal" for s in status])
+        worst = 0.0
+        if ok.any() and qp.n_eq:
+            worst = float(np.max(np.abs(X[ok] @ qp.A.T - (qp.b + F[ok] @ self.db.T))))
+        return X, status, worst
 
 
 def load_sweep_problem(model: Model, posture: Posture, options: StaticsOptions,
@@ -141,13 +241,8 @@ def load_sweep_problem(model: Model, posture: Posture, options: StaticsOptions,
     """The unloaded pose's problem, its QP with the elbow force as unknowns fixed by the last three
     rows of ``b`` (see :func:`_with_load_unknowns`), and the load frame (elbow point, u, e_ref)."""
     problem = build_problem(model, posture, (), options, paths=paths)
-    data = forward_kinematics(model, posture)
     elbow, u, e_ref = load_frame(model, posture)
-    # sensitivity of the right-hand sides to a force f at the elbow (linear in f)
-    body = BODIES.index("humerus")
-    Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
-    db = -problem.row_selection @ Jt  # (k_eq, 3)
-    du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
+    db, du = _load_sensitivity(model, posture, problem, elbow)
     return problem, _with_load_unknowns(problem.qp, db, du), (elbow, u, e_ref)
 
 

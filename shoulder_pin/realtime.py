@@ -25,9 +25,17 @@ from typing import Any
 import numpy as np
 
 from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.loads import Load
-from shoulder_pin.model import Model
-from shoulder_pin.olo import curve_olo, group_activation, load_directions, sweep_many
+from shoulder_pin.model import BODIES, Model
+from shoulder_pin.olo import (
+    curve_olo,
+    group_activation,
+    load_directions,
+    load_frame,
+    orientations,
+    sweeps_of_problem,
+)
 from shoulder_pin.parallel import chunk_size, model_pool, worker_model
 from shoulder_pin.posture import (
     Posture,
@@ -39,13 +47,20 @@ from shoulder_pin.posture import (
 from shoulder_pin.realtime_problem import RealtimeProblem
 from shoulder_pin.rotations import ORTHONORMAL_TOL
 from shoulder_pin.solvers import ProxQPSolver, QPProblem
-from shoulder_pin.solvers.active_set import active_set_from_multipliers, solve_with_active_set
+from shoulder_pin.solvers.active_set import (
+    active_set_from_multipliers,
+    solve_active_set_iterating,
+)
 from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, solve
 
-__all__ = ["ACTIVE_SET_TOL", "RealtimeResult", "RealtimeSolver", "solve_batch"]
+__all__ = ["ACTIVE_SET_MAX_CHANGES", "ACTIVE_SET_TOL", "RealtimeResult", "RealtimeSolver", "solve_batch"]
+
+_HUMERUS, _SCAPULA = BODIES.index("humerus"), BODIES.index("scapula")
 
 #: KKT tolerance of the active-set warm start (rows in N·m, multipliers in their units), as ProxSuite's eps_abs
 ACTIVE_SET_TOL = 1e-9
+#: active-set changes a tick may make before it hands the QP to ProxSuite
+ACTIVE_SET_MAX_CHANGES = 8
 
 
 @dataclass
@@ -155,12 +170,13 @@ class RealtimeSolver:
         if self._use_active_set and self._have_active_set:
             np.copyto(self._h, np.diagonal(pr.H))
             z, z_box = self._z_all[:pr.n_in], self._z_all[pr.n_in:]
-            if solve_with_active_set(self._h, pr.g, pr.A, pr.b, pr.C, pr.u, pr.lb, pr.ub, self._fixed, self._active,
-                                     ACTIVE_SET_TOL, self._x, self._lam, z, z_box, self._rows, self._W, self._S,
-                                     self._r):
+            changes = solve_active_set_iterating(self._h, pr.g, pr.A, pr.b, pr.C, pr.u, pr.lb, pr.ub, self._fixed,
+                                                 self._active, ACTIVE_SET_TOL, ACTIVE_SET_MAX_CHANGES, self._x,
+                                                 self._lam, z, z_box, self._rows, self._W, self._S, self._r)
+            if changes >= 0:
                 self.n_active_set_ticks += 1
                 self.result.qp_method = "active_set"
-                return "optimal", 0
+                return "optimal", changes
         self.result.qp_method = "proxsuite"
         solver = self._solver
         if not self._set_up:
@@ -220,10 +236,22 @@ class RealtimeSolver:
         """
         if self._last_q is None:
             raise ShoulderPinError("solve() a posture first: olo() uses the last solved posture")
-        model = self.model
-        posture = posture_from_q(self._last_q, model)
-        opts = {k: getattr(self.options, k) for k in ("criterion", "gh_stability", "passive", "sc_axial")}
-        sweep = sweep_many(model, posture, [mass_kg], step_deg=step_deg, **opts)[0]
+        model, pr = self.model, self.problem
+        phi = orientations(step_deg)
+        if not (np.isfinite(mass_kg) and mass_kg >= 0):
+            raise ShoulderPinError(f"mass_kg must be finite and ≥ 0, got {mass_kg}")
+        pr.fill(self._last_q, ())  # the unloaded pose QP (the next tick refills it)
+        qp = QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb, ub=pr.ub)
+        frame = load_frame(model, None, pr.data)
+        elbow = frame[0]
+        Jt = np.zeros((model.nv, 3))
+        for c in range(3):  # generalized force of a unit elbow force along thorax axis c
+            add_generalized_force(pr.joint_R, pr.joint_c, pr.joint_child, pr.forearm_axes, _HUMERUS, elbow,
+                                  np.eye(3)[c], np.zeros(3), Jt[:, c])
+        db = -pr.S @ Jt
+        du = -(pr.cone_local @ pr.R[_SCAPULA].T)  # the glenoid cone rows in the thorax frame
+        guess = (self._fixed, self._active) if self._have_active_set else None
+        sweep = sweeps_of_problem(model, qp, db, du, pr.slices["a"], [mass_kg], phi, frame, guess)[0]
         res = curve_olo(sweep.phi_deg, group_activation(model, sweep.activations, muscle))
         olo = res.olo_deg
         out: dict[str, Any] = {"olo_deg": olo, "valid": bool(res.valid), "point_thorax": sweep.elbow_point}
@@ -232,8 +260,7 @@ class RealtimeSolver:
             return out
         d = load_directions(sweep.long_axis, sweep.reference, np.array([olo]))[0]
         f = mass_kg * float(np.linalg.norm(model.gravity)) * d
-        R_h = posture.sc @ posture.ac @ posture.gh
-        out.update(force_thorax=f, force_humerus=R_h.T @ f)
+        out.update(force_thorax=f, force_humerus=pr.R[_HUMERUS].T @ f)
         return out
 
 

@@ -108,10 +108,18 @@ class RealtimeProblem:
 
     def fill(self, q: np.ndarray, loads: Sequence[Load] = ()) -> None:
         """Fill every array for the spherical configuration ``q`` (14,) and ``loads`` (thorax frame)."""
+        self.kinematics(q)
+        self.paths()
+        self.moment_arms()
+        self.capacity()
+        self.assemble(loads)
+
+    # the stages of fill(), in order (separate for the benchmark)
+    def kinematics(self, q: np.ndarray) -> None:
+        """Pinocchio frames and RNEA gravity torques at ``q``; body and joint frames; source GH coordinates."""
         pm, data = self.pm, self.data
         pin.framesForwardKinematics(pm, data, q)
-        tau = pin.rnea(pm, data, q, self._zero_v, self._zero_v)  # gravity; fills data.f
-        self.tau_req[:] = tau
+        self.tau_req[:] = pin.rnea(pm, data, q, self._zero_v, self._zero_v)  # gravity; fills data.f
         R, t = self.R, self.t
         for i, fid in enumerate(self.frame_ids):
             M = data.oMf[fid]
@@ -122,19 +130,32 @@ class RealtimeProblem:
             self.joint_R[J] = M.rotation
             self.joint_c[J] = M.translation
         np.matmul(R[_SCAPULA].T, R[_HUMERUS], out=self.R_gh)
-        q_gh, rates = self.gh(self.R_gh)
+        self.q_gh, self.gh_rates = self.gh(self.R_gh)
+
+    def paths(self) -> np.ndarray:
+        """Muscle paths (compiled); returns the lengths (m,) [m]."""
+        return self.ws.run(self.R, self.t, self.q_gh[1])
+
+    def moment_arms(self) -> np.ndarray:
+        """Moment arms (11, m) [m] and the per-joint subtree forces of the last paths."""
+        return self.ws.moment_arms(self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self.gh_rates[1])
+
+    def capacity(self) -> None:
+        """``f_act``, ``f_pas`` (m,) [N] of the last paths."""
         ws = self.ws
-        lengths = ws.run(R, t, q_gh[1])
-        arms = ws.moment_arms(self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, rates[1])
         if self.options.passive == "equilibrium":
-            f_act, f_pas = muscle_capacity(self.model, lengths, "equilibrium")
+            f_act, f_pas = muscle_capacity(self.model, ws.lengths, "equilibrium")
             ws.capacity(*self._hill, False)
+            ws.f_pas[:] = f_pas
         else:
-            f_act, f_pas = ws.capacity(*self._hill, self.passive_on)
+            ws.capacity(*self._hill, self.passive_on)
         if self.options.criterion == "volume_stress2":
             np.multiply(self._stress_scale, ws.fibre_length, out=self.scale)
             self.scale /= self._lopt
-        # loads → generalized forces and the part carried through the GH joint
+
+    def assemble(self, loads: Sequence[Load] = ()) -> None:
+        """Loads, scapulothoracic contacts and the QP arrays (compiled fill)."""
+        data, ws, R = self.data, self.ws, self.R
         self.tau_ext[:] = 0.0
         self.gh_load[:] = 0.0
         if loads:
@@ -151,7 +172,7 @@ class RealtimeProblem:
                         self.cols, self.dirs, self.allowed)
         Mgh = data.oMi[self._gh_joint]
         np.matmul(Mgh.rotation, data.f[self._gh_joint].linear, out=self.gh_rnea)
-        fill_qp(arms, f_act, f_pas, self.cols, self.allowed, self.tau_req, self.tau_ext, self.S, ws.subtree[2],
+        fill_qp(ws.arms, ws.f_act, ws.f_pas, self.cols, self.allowed, self.tau_req, self.tau_ext, self.S, ws.subtree[2],
                 self.gh_rnea, self.gh_load, self.cone_local, R[_SCAPULA], self.weights, self.scale, _REG_A,
                 _CONTACT_UNIT, self.stress_objective, self.A_full, self.b_full, self.H, self.g, self.A, self.b,
                 self.C, self.u, self.ub, self.F0_gh, self.G_gh)

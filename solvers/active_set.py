@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-__all__ = ["active_set_from_multipliers", "solve_with_active_set"]
+__all__ = ["ActiveSetWorkspace", "active_set_from_multipliers", "solve_active_set_iterating", "solve_with_active_set",
+           "sweep_right_hand_sides"]
 
 _REFINE = 3  # refinement steps of the multipliers
 
@@ -56,6 +58,15 @@ def active_set_from_multipliers(z, z_box, lb, ub, threshold, fixed, active):
 def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r):
     """Solve the QP (diagonal ``h`` (n,)) on the given active set; True if every KKT condition holds.
 
+    See :func:`_solve_on_set` for the arrays.
+    """
+    return _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r) == 1
+
+
+@njit(cache=True)
+def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r):
+    """Solve on the active set: 1 if every KKT condition holds, 0 if not, −1 if the system is singular.
+
     Outputs ``x`` (n,), ``z`` (n_in,), ``z_box`` (n,); scratch ``lam`` (n_eq + n_in,), ``rows``
     (n_eq + n_in,) int, ``W`` (n_eq + n_in, n), ``S`` (n_eq + n_in, n_eq + n_in), ``r`` (n_eq + n_in,).
     """
@@ -68,7 +79,7 @@ def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, 
         else:
             x[j] = 0.0
             if not h[j] > 0.0:
-                return False
+                return -1
     k = 0
     for i in range(n_eq):
         rows[k] = i
@@ -105,7 +116,7 @@ def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, 
                 acc -= S[p, t] * S[q, t]
             if p == q:
                 if not acc > 1e-14 * max(1.0, abs(S[p, p])):
-                    return False
+                    return -1
                 S[p, p] = math.sqrt(acc)
             else:
                 S[p, q] = acc / S[q, q]
@@ -141,27 +152,111 @@ def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, 
     for p in range(k):
         if rows[p] >= n_eq:
             z[rows[p] - n_eq] = lam[p]
-            if lam[p] < -tol:  # active rows push: z ≥ 0
-                return False
-    # free variables within their bounds; z_box_F = −(h x + g + Mᵀ λ) on F
-    for j in range(n):
-        acc = g[j]
-        for p in range(k):
-            ip = rows[p]
-            acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * lam[p]
+    for j in range(n):  # z_box_F = −(h x + g + Mᵀ λ) on F
         if fixed[j] == 0:
             z_box[j] = 0.0
-            if x[j] < lb[j] - tol or x[j] > ub[j] + tol:
-                return False
         else:
-            z_box[j] = -(h[j] * x[j] + acc)
-            if (fixed[j] == -1 and z_box[j] > tol) or (fixed[j] == 1 and z_box[j] < -tol):
-                return False
-    for i in range(n_in):  # inactive rows satisfied
-        if not active[i]:
-            acc = 0.0
+            acc = g[j] + h[j] * x[j]
+            for p in range(k):
+                ip = rows[p]
+                acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * lam[p]
+            z_box[j] = -acc
+    return 1 if _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box) == 0 else 0
+
+
+@njit(cache=True)
+def _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box):
+    """0 if the KKT conditions hold to ``tol``; else the largest violation, coded ``±(1 + index)``:
+    variable j (``1 + j``: a free variable out of its bounds or a fixed one with a wrong-sign multiplier)
+    or inequality row i (``−(1 + i)``: an inactive row above u or an active row with z < 0)."""
+    n, n_in = x.shape[0], C.shape[0]
+    worst, code = tol, 0
+    for j in range(n):
+        if fixed[j] == 0:
+            v = max(lb[j] - x[j], x[j] - ub[j])
+        elif fixed[j] == -1:
+            v = z_box[j]
+        else:
+            v = -z_box[j]
+        if v > worst:
+            worst, code = v, 1 + j
+    for i in range(n_in):
+        if active[i]:
+            v = -z[i]
+        else:
+            acc = -u[i]
             for j in range(n):
                 acc += C[i, j] * x[j]
-            if acc > u[i] + tol:
-                return False
-    return True
+            v = acc
+        if v > worst:
+            worst, code = v, -(1 + i)
+    return code
+
+
+@njit(cache=True)
+def solve_active_set_iterating(h, g, A, b, C, u, lb, ub, fixed, active, tol, max_changes, x, lam, z, z_box, rows,
+                               W, S, r):
+    """:func:`solve_with_active_set` from the given active set, changing it one condition at a time.
+
+    While the KKT check fails, the most violated condition is corrected (a variable out of its bounds
+    is fixed at the violated bound, a fixed variable pulled away from it is freed, a violated row is
+    activated, an active row with z < 0 released) and the system solved again, at most ``max_changes``
+    times (a primal–dual active-set walk; it does not guard against cycling, hence the cap). Returns the
+    number of changes made (≥ 0) on success, −1 on failure (the active set is then left as it ended).
+    """
+    for it in range(max_changes + 1):
+        state = _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r)
+        if state == 1:
+            return it
+        if state == -1 or it == max_changes:  # singular (dependent active rows) or out of changes
+            return -1
+        code = _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box)
+        if code > 0:
+            j = code - 1
+            if fixed[j] == 0:
+                fixed[j] = -1 if x[j] < lb[j] else 1
+            else:
+                fixed[j] = 0
+        else:
+            i = -code - 1
+            active[i] = not active[i]
+    return -1
+
+
+@njit(cache=True)
+def sweep_right_hand_sides(h, g, A, b0, db, C, u0, du, lb, ub, F, start, fixed, active, tol, max_changes, X, b, u,
+                           lam, z, z_box, rows, W, S, r):
+    """Solve the QP for right-hand sides ``b = b0 + db f_k``, ``u = u0 + du f_k`` (``F`` (K, p)), k ≥ ``start``.
+
+    Each point starts from the previous point's active set (:func:`solve_active_set_iterating`); the
+    solutions go to ``X`` (K, n). Returns K when all are solved, else the first k that failed (the
+    caller solves it another way, sets the active set from that solution and calls again from k + 1).
+    """
+    K, p = F.shape[0], F.shape[1]
+    for k in range(start, K):
+        for i in range(b.shape[0]):
+            acc = b0[i]
+            for c in range(p):
+                acc += db[i, c] * F[k, c]
+            b[i] = acc
+        for i in range(u.shape[0]):
+            acc = u0[i]
+            for c in range(p):
+                acc += du[i, c] * F[k, c]
+            u[i] = acc
+        if solve_active_set_iterating(h, g, A, b, C, u, lb, ub, fixed, active, tol, max_changes, X[k], lam,
+                                      z, z_box, rows, W, S, r) < 0:
+            return k
+    return K
+
+
+class ActiveSetWorkspace:
+    """Scratch arrays of the active-set solver for a QP of dimensions ``(n, n_eq, n_in)``."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int):
+        k = n_eq + n_in
+        self.fixed, self.active = np.zeros(n, dtype=np.int8), np.zeros(n_in, dtype=np.bool_)
+        self.lam, self.rows = np.zeros(k), np.zeros(k, dtype=np.int64)
+        self.W, self.S, self.r = np.zeros((k, n)), np.zeros((k, k)), np.zeros(k)
+        self.z, self.z_box = np.zeros(n_in), np.zeros(n)
+        self.b, self.u = np.zeros(n_eq), np.zeros(n_in)
