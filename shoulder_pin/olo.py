@@ -163,6 +163,7 @@ def sweeps_of_problem(model: Model, qp: QPProblem, db: np.ndarray, du: np.ndarra
     if active_set is not None and sweeper.walk:
         np.copyto(sweeper.ws.fixed, active_set[0])
         np.copyto(sweeper.ws.active, active_set[1])
+        sweeper.ws.factor_state[0] = 0
         sweeper.have_active_set = True
     out = []
     for mass in masses:
@@ -209,6 +210,7 @@ class _RhsSweep:
             ws = self.ws
             active_set_from_multipliers(np.asarray(res.z), np.asarray(res.z_box), qp.lb, qp.ub, PROXQP_DEFAULTS["eps_abs"],
                                         ws.fixed, ws.active)
+            ws.factor_state[0] = 0
         return np.asarray(res.x), res.status
 
     def solve(self, F: np.ndarray) -> tuple[np.ndarray, list[str], float]:
@@ -223,7 +225,7 @@ class _RhsSweep:
             if self.walk and self.have_active_set:
                 k = sweep_right_hand_sides(self.h, qp.g, qp.A, qp.b, self.db, qp.C, qp.u, self.du, qp.lb, qp.ub, F, k,
                                            ws.fixed, ws.active, PROXQP_DEFAULTS["eps_abs"], _WALK_MAX_CHANGES, X, ws.b,
-                                           ws.u, ws.lam, ws.z, ws.z_box, ws.rows, ws.W, ws.S, ws.r)
+                                           ws.u, ws.lam, ws.z, ws.z_box, ws.rows, ws.W, ws.S, ws.r, ws.factor_state)
                 if k == K:
                     break
             X[k], status[k] = self._proxsuite(F[k])

@@ -540,9 +540,10 @@ class GHCoordinates:
     def __call__(self, R_gh: np.ndarray, posture: Posture | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(q, ∂q/∂ω)`` as :func:`shoulder_pin.posture.opensim_gh_coordinates` (buffers)."""
         if not self._kernel(R_gh, *self.axes, *self.range, self.q, self.rates, self._work):
-            # singular G (shoulder_elv at the coordinate's own singularity): the reference's pseudo-inverse
-            ref = opensim_gh_coordinates(self.model, posture if posture is not None else _GHOnly(R_gh))[1]
-            self.rates[0], self.rates[2] = ref[0], ref[2]
+            # G (nearly) singular, shoulder_elv at the coordinate's own singularity: the numpy reference
+            # whole (its pseudo-inverse; there the last digits of q decide the branch, so q is taken too)
+            q, rates = opensim_gh_coordinates(self.model, posture if posture is not None else _GHOnly(R_gh))
+            self.q[:], self.rates[:] = q, rates
         return self.q, self.rates
 
 

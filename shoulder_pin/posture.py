@@ -332,8 +332,9 @@ def opensim_gh_coordinates(model: Model, posture: Posture) -> tuple[np.ndarray, 
     R2, R3 = _axis_rotation(a2, q[1]), _axis_rotation(a3, q[2])
     G = np.column_stack([R3.T @ R2.T @ a1, R3.T @ a2, a3])
     rates = np.linalg.pinv(G, rcond=1e-9)  # plane and axial rates: ill-defined at shoulder_elv = φ
-    # shoulder_elv = φ ± acos(v_y / ρ) with v = R a3, dv = R (ω × a3): a closed form that stays bounded
-    # at the coordinate's own singularity (v_y = ±ρ), where inverting G loses all precision
+    # shoulder_elv = φ ± acos(v_y / ρ) with v = R a3, dv = R (ω × a3): a closed form, accurate where
+    # inverting G loses precision; it grows as 1/δ at a distance δ from the coordinate's own singularity
+    # (v_y = ±ρ) and is set to 0 within 1e-9 of it
     w = np.cross(a3, R.T @ np.array([0.0, 1.0, 0.0]))
     denom = rho * np.sin(q[1] - phi)
     rates[1] = -w / denom if abs(denom) > 1e-9 else np.zeros(3)

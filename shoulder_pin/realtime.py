@@ -119,6 +119,7 @@ class RealtimeSolver:
         self._z_all = np.zeros(n_in + n)
         self._lam, self._rows = np.zeros(n_eq + n_in), np.zeros(n_eq + n_in, dtype=np.int64)
         self._W, self._S, self._r = np.zeros((n_eq + n_in, n)), np.zeros((n_eq + n_in, n_eq + n_in)), np.zeros(n_eq + n_in)
+        self._factor_state = np.zeros(1, dtype=np.int64)
         self.n_active_set_ticks = 0
         self._Ax = np.zeros(pr.n_eq)
         self._q = np.zeros(model.pin_spherical.nq)
@@ -165,18 +166,14 @@ class RealtimeSolver:
         raise ShoulderPinError(f"pose: a Posture, a dict, a spherical q (14,) or revolute q (11,); got shape {arr.shape}")
 
     def _solve_qp(self) -> tuple[str, int]:
-        """The tick's QP: the previous active set if it passes the KKT check, else ProxSuite (warm)."""
+        """The tick's QP: the previous active set if it passes the KKT check, else ProxSuite (see below)."""
         pr = self.problem
         if self._use_active_set and self._have_active_set:
             np.copyto(self._h, np.diagonal(pr.H))
-            z, z_box = self._z_all[:pr.n_in], self._z_all[pr.n_in:]
-            changes = solve_active_set_iterating(self._h, pr.g, pr.A, pr.b, pr.C, pr.u, pr.lb, pr.ub, self._fixed,
-                                                 self._active, ACTIVE_SET_TOL, ACTIVE_SET_MAX_CHANGES, self._x,
-                                                 self._lam, z, z_box, self._rows, self._W, self._S, self._r)
-            if changes >= 0:
+            if self._active_set_solve() >= 0:
                 self.n_active_set_ticks += 1
                 self.result.qp_method = "active_set"
-                return "optimal", changes
+                return "optimal", 0
         self.result.qp_method = "proxsuite"
         solver = self._solver
         if not self._set_up:
@@ -184,13 +181,33 @@ class RealtimeSolver:
             self._set_up = True
         else:
             solver.update_trusted(pr.H, pr.g, pr.A, pr.b, pr.C, pr.l, pr.u, pr.lb, pr.ub)
-        status, iterations = solver.solve_into(self._x, warm_start=True, z_out=self._z_all)
-        if self._use_active_set:
-            self._have_active_set = status == "optimal"
+        # ProxSuite, warm then cold: its "optimal" is accepted only once the active set its multipliers
+        # give passes the exact KKT check (a warm start from a point several ticks old was seen to stop at
+        # a cone multiplier of −6e-6, activations 1e-3 off the optimum)
+        iterations = 0
+        for warm in (True, False):
+            status, its = solver.solve_into(self._x, warm_start=warm, z_out=self._z_all)
+            iterations += its
+            if status != "optimal" or not self._use_active_set:
+                continue
+            active_set_from_multipliers(self._z_all[:pr.n_in], self._z_all[pr.n_in:], pr.lb, pr.ub, ACTIVE_SET_TOL,
+                                        self._fixed, self._active)
+            np.copyto(self._h, np.diagonal(pr.H))
+            self._have_active_set = self._active_set_solve() >= 0
             if self._have_active_set:
-                active_set_from_multipliers(self._z_all[:pr.n_in], self._z_all[pr.n_in:], pr.lb, pr.ub,
-                                            ACTIVE_SET_TOL, self._fixed, self._active)
+                return status, iterations
+        self._have_active_set = False
         return status, iterations
+
+    def _active_set_solve(self) -> int:
+        """The KKT system on the current active set, corrected up to ACTIVE_SET_MAX_CHANGES times
+        (``self._x`` on success); the number of changes, or −1."""
+        pr = self.problem
+        self._factor_state[0] = 0  # new matrices every tick
+        return solve_active_set_iterating(self._h, pr.g, pr.A, pr.b, pr.C, pr.u, pr.lb, pr.ub, self._fixed, self._active,
+                                          ACTIVE_SET_TOL, ACTIVE_SET_MAX_CHANGES, self._x, self._lam,
+                                          self._z_all[:pr.n_in], self._z_all[pr.n_in:], self._rows, self._W, self._S,
+                                          self._r, self._factor_state)
 
     def solve(self, pose: Any, loads: Sequence[Load] = ()) -> RealtimeResult:
         """Solve one tick; returns :attr:`result` (same object every tick). Never raises on bad input."""

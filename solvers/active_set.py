@@ -55,17 +55,21 @@ def active_set_from_multipliers(z, z_box, lb, ub, threshold, fixed, active):
 
 
 @njit(cache=True)
-def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r):
+def solve_with_active_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r, factor_state):
     """Solve the QP (diagonal ``h`` (n,)) on the given active set; True if every KKT condition holds.
 
     See :func:`_solve_on_set` for the arrays.
     """
-    return _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r) == 1
+    return _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r,
+                         factor_state) == 1
 
 
 @njit(cache=True)
-def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r):
+def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r, factor_state):
     """Solve on the active set: 1 if every KKT condition holds, 0 if not, −1 if the system is singular.
+
+    ``factor_state`` (1,) int: 1 when ``S`` already holds the Cholesky factor of this active set and these
+    matrices (then only the right-hand side is new: a load sweep); set to 1 after factorizing.
 
     Outputs ``x`` (n,), ``z`` (n_in,), ``z_box`` (n,); scratch ``lam`` (n_eq + n_in,), ``rows``
     (n_eq + n_in,) int, ``W`` (n_eq + n_in, n), ``S`` (n_eq + n_in, n_eq + n_in), ``r`` (n_eq + n_in,).
@@ -88,6 +92,7 @@ def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box
         if active[i]:
             rows[k] = n_eq + i
             k += 1
+    reuse = factor_state[0] == 1
     # W = M_f D^½ (rows of M over the free columns), S = W Wᵀ, r = −(c − M_F x_F) − M_f D g_f
     for p in range(k):
         ip = rows[p]
@@ -96,30 +101,34 @@ def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box
         for j in range(n):
             mp = A[ip, j] if ip < n_eq else C[ip - n_eq, j]
             if fixed[j] == 0:
-                W[p, j] = mp / math.sqrt(h[j])
+                if not reuse:
+                    W[p, j] = mp / math.sqrt(h[j])
                 acc -= mp * g[j] / h[j]
             else:
-                W[p, j] = 0.0
+                if not reuse:
+                    W[p, j] = 0.0
                 acc += mp * x[j]
         r[p] = acc
-    for p in range(k):
-        for q in range(p + 1):
-            acc = 0.0
-            for j in range(n):
-                acc += W[p, j] * W[q, j]
-            S[p, q] = acc
-    # Cholesky S = L Lᵀ in place (lower triangle); a tiny pivot means dependent rows: give up
-    for p in range(k):
-        for q in range(p + 1):
-            acc = S[p, q]
-            for t in range(q):
-                acc -= S[p, t] * S[q, t]
-            if p == q:
-                if not acc > 1e-14 * max(1.0, abs(S[p, p])):
-                    return -1
-                S[p, p] = math.sqrt(acc)
-            else:
-                S[p, q] = acc / S[q, q]
+    if not reuse:
+        for p in range(k):
+            for q in range(p + 1):
+                acc = 0.0
+                for j in range(n):
+                    acc += W[p, j] * W[q, j]
+                S[p, q] = acc
+        # Cholesky S = L Lᵀ in place (lower triangle); a tiny pivot means dependent rows: give up
+        for p in range(k):
+            for q in range(p + 1):
+                acc = S[p, q]
+                for t in range(q):
+                    acc -= S[p, t] * S[q, t]
+                if p == q:
+                    if not acc > 1e-14 * max(1.0, abs(S[p, p])):
+                        return -1
+                    S[p, p] = math.sqrt(acc)
+                else:
+                    S[p, q] = acc / S[q, q]
+        factor_state[0] = 1
     _chol_solve(S, k, r, lam)
     for j in range(n):  # x_f = −D (g_f + M_fᵀ λ)
         if fixed[j] == 0:
@@ -195,7 +204,7 @@ def _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box):
 
 @njit(cache=True)
 def solve_active_set_iterating(h, g, A, b, C, u, lb, ub, fixed, active, tol, max_changes, x, lam, z, z_box, rows,
-                               W, S, r):
+                               W, S, r, factor_state):
     """:func:`solve_with_active_set` from the given active set, changing it one condition at a time.
 
     While the KKT check fails, the most violated condition is corrected (a variable out of its bounds
@@ -205,12 +214,14 @@ def solve_active_set_iterating(h, g, A, b, C, u, lb, ub, fixed, active, tol, max
     number of changes made (≥ 0) on success, −1 on failure (the active set is then left as it ended).
     """
     for it in range(max_changes + 1):
-        state = _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r)
+        state = _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box, rows, W, S, r,
+                              factor_state)
         if state == 1:
             return it
         if state == -1 or it == max_changes:  # singular (dependent active rows) or out of changes
             return -1
         code = _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box)
+        factor_state[0] = 0  # the active set changes
         if code > 0:
             j = code - 1
             if fixed[j] == 0:
@@ -225,7 +236,7 @@ def solve_active_set_iterating(h, g, A, b, C, u, lb, ub, fixed, active, tol, max
 
 @njit(cache=True)
 def sweep_right_hand_sides(h, g, A, b0, db, C, u0, du, lb, ub, F, start, fixed, active, tol, max_changes, X, b, u,
-                           lam, z, z_box, rows, W, S, r):
+                           lam, z, z_box, rows, W, S, r, factor_state):
     """Solve the QP for right-hand sides ``b = b0 + db f_k``, ``u = u0 + du f_k`` (``F`` (K, p)), k ≥ ``start``.
 
     Each point starts from the previous point's active set (:func:`solve_active_set_iterating`); the
@@ -245,7 +256,7 @@ def sweep_right_hand_sides(h, g, A, b0, db, C, u0, du, lb, ub, F, start, fixed, 
                 acc += du[i, c] * F[k, c]
             u[i] = acc
         if solve_active_set_iterating(h, g, A, b, C, u, lb, ub, fixed, active, tol, max_changes, X[k], lam,
-                                      z, z_box, rows, W, S, r) < 0:
+                                      z, z_box, rows, W, S, r, factor_state) < 0:
             return k
     return K
 
@@ -260,3 +271,4 @@ class ActiveSetWorkspace:
         self.W, self.S, self.r = np.zeros((k, n)), np.zeros((k, k)), np.zeros(k)
         self.z, self.z_box = np.zeros(n_in), np.zeros(n)
         self.b, self.u = np.zeros(n_eq), np.zeros(n_in)
+        self.factor_state = np.zeros(1, dtype=np.int64)  # 1: S holds the factor of the current active set

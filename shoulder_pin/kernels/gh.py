@@ -4,8 +4,9 @@ The source's joint is ``R_gh = Rot(Y, q1) Rot(−X, q2) Rot(a3, q3)`` (body-fixe
 two solutions for shoulder_elv ``q2 = φ ± acos(v_y / ρ)`` (``v = R a3``, ``φ``, ``ρ`` from a3) the one
 inside the coordinate's range with the smaller ``|q3|`` is taken. Rates: ``∂q/∂ω`` (ω the humerus
 angular velocity relative to the scapula, humerus frame) is the inverse of ``G = [R3ᵀR2ᵀa1, R3ᵀa2, a3]``;
-the shoulder_elv row uses the closed form that stays bounded at its own singularity (see the numpy
-reference). Angles in radians.
+the shoulder_elv row uses the numpy reference's closed form (it grows as 1/δ at a distance δ from the
+coordinate's own singularity, where the kernel reports G singular and the caller takes the reference
+whole). Angles in radians.
 """
 
 from __future__ import annotations
