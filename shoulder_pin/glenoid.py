@@ -44,12 +44,20 @@ GH_CONES: dict[str, tuple[float, float] | None] = {
 
 
 def glenoid_axes() -> np.ndarray:
-    """Columns (n, s, a): glenoid axis, superior, anterior, in the scapula body frame."""
+    """Columns (n, s, a): glenoid axis, superior, anterior, in the scapula body frame (read-only, cached)."""
+    return _GLENOID_AXES
+
+
+def _glenoid_axes() -> np.ndarray:
     n = _GH_CENTRE_RMR - _GLENOID_CENTRE_RMR
     n /= np.linalg.norm(n)
     s = np.array([0.0, 1.0, 0.0]) - n[1] * n
     s /= np.linalg.norm(s)
     return np.column_stack([n, s, np.cross(s, n)])
+
+
+_GLENOID_AXES = _glenoid_axes()
+_GLENOID_AXES.setflags(write=False)
 
 
 @dataclass(frozen=True)

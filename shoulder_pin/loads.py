@@ -20,7 +20,9 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin.errors import ShoulderPinError, UnknownNameError
-from shoulder_pin.model import BODIES, JOINT_CHILD_BODY, Model
+from shoulder_pin.kernels.arms import add_generalized_force
+from shoulder_pin.model import BODIES, Model
+from shoulder_pin.posture import joint_frames
 
 __all__ = [
     "FRAMES",
@@ -136,13 +138,6 @@ def generalized_force(model: Model, data: pin.Data, body: int, point: np.ndarray
                       couple: np.ndarray) -> np.ndarray:
     """Generalized force (11,) of a force at ``point`` plus a couple (thorax frame) on ``body``."""
     tau = np.zeros(model.nv)
-    for J, child in enumerate(JOINT_CHILD_BODY):
-        if body < child:
-            continue
-        M = data.oMi[J + 1]
-        moment = M.rotation.T @ (np.cross(point - M.translation, force) + couple)
-        if J < 3:
-            tau[3 * J:3 * J + 3] = moment
-        else:
-            tau[9 + J - 3] = moment @ np.asarray(model.pin_spherical.joints[J + 1].extract().axis)
+    add_generalized_force(*joint_frames(model, data), int(body), np.asarray(point, float), np.asarray(force, float),
+                          np.asarray(couple, float), tau)
     return tau

@@ -20,9 +20,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from shoulder_pin.kernels.arms import moment_arms_from_points as kernel_moment_arms
 from shoulder_pin.model import JOINT_CHILD_BODY, Model
 from shoulder_pin.paths import MusclePaths, compute_paths
-from shoulder_pin.posture import Posture, forward_kinematics
+from shoulder_pin.posture import Posture, forward_kinematics, joint_frames
 
 __all__ = ["JOINT_ROWS", "moment_arms", "moment_arms_from_paths", "moment_arms_joint_angles", "point_forces"]
 
@@ -64,23 +65,10 @@ def moment_arms_from_paths(model: Model, posture: Posture, paths: MusclePaths, *
     P, f, body, owner, rate = point_forces(paths)
     data = forward_kinematics(model, posture)
     n_mus = len(paths.points)
-    grad = np.zeros((11, n_mus))
-    for J, child in enumerate(JOINT_CHILD_BODY):
-        M = data.oMi[J + 1]
-        mask = body >= child
-        torque = np.cross(P[mask] - M.translation, f[mask])
-        per_muscle = np.zeros((n_mus, 3))
-        np.add.at(per_muscle, owner[mask], torque)
-        local = per_muscle @ M.rotation  # R_Jᵀ τ for every muscle
-        if J < 3:
-            grad[3 * J:3 * J + 3] = local.T
-        else:
-            axis = np.asarray(model.pin_spherical.joints[J + 1].extract().axis)  # revolute, joint frame
-            grad[9 + (J - 3)] = local @ axis
-    moving = np.zeros(n_mus)
-    np.add.at(moving, owner, np.sum(f * rate, axis=1))
-    grad[6:9] += np.outer(paths.dq_domega_gh[1], moving)
-    arms = -grad
+    frames = joint_frames(model, data)
+    arms = np.zeros((11, n_mus))
+    kernel_moment_arms(P, f, body, owner, rate, *frames, np.ascontiguousarray(paths.dq_domega_gh[1]),
+                       np.zeros((len(JOINT_CHILD_BODY), n_mus, 3)), arms)
     return arms if include_forearm else arms[:9]
 
 

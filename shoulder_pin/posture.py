@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin.errors import PostureError, UnknownNameError
-from shoulder_pin.model import BALL_JOINTS, BODIES, Model
+from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
 from shoulder_pin.rotations import as_rotation_matrix, euler_from_matrix, matrix_from_euler, quaternion_from_matrix
 
 __all__ = [
@@ -45,6 +45,7 @@ __all__ = [
     "body_pose",
     "forward_kinematics",
     "isb_angles",
+    "joint_frames",
     "landmark_position",
     "posture_from_isb",
     "posture_from_q",
@@ -174,6 +175,21 @@ def forward_kinematics(model: Model, posture: Posture, data: pin.Data | None = N
     data = model.pin_data if data is None else data
     pin.framesForwardKinematics(model.pin_spherical, data, posture.q)
     return data
+
+
+def joint_frames(model: Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Joint rotations (5, 3, 3), centres (5, 3) from ``data.oMi``; child body per joint; forearm axes (2, 3)."""
+    n = len(JOINT_CHILD_BODY)
+    R, c = np.empty((n, 3, 3)), np.empty((n, 3))
+    for J in range(n):
+        M = data.oMi[J + 1]
+        R[J], c[J] = M.rotation, M.translation
+    const = model.__dict__.get("_joint_constants")
+    if const is None:
+        axes = np.array([np.asarray(model.pin_spherical.joints[J + 1].extract().axis, float) for J in range(3, n)])
+        const = (np.array(JOINT_CHILD_BODY, dtype=np.int64), axes)
+        object.__setattr__(model, "_joint_constants", const)
+    return R, c, const[0], const[1]
 
 
 def body_pose(model: Model, posture: Posture, body: str) -> np.ndarray:

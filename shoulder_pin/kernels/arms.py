@@ -17,7 +17,7 @@ import math
 
 from numba import njit
 
-__all__ = ["add_generalized_force", "capacity", "moment_arms"]
+__all__ = ["add_generalized_force", "capacity", "moment_arms", "moment_arms_from_points"]
 
 _B1 = (0.814483478343008, 0.433004984392647, 0.100)
 _B2 = (1.055033428970575, 0.716775413397760, 1.000)
@@ -141,3 +141,44 @@ def add_generalized_force(joint_rotation, joint_centre, joint_child, forearm_axe
                 tau[3 * J + i] += local
             else:
                 tau[9 + J - 3] += local * forearm_axes[J - 3, i]
+
+
+@njit(cache=True)
+def moment_arms_from_points(P, f, body, owner, rate, joint_rotation, joint_centre, joint_child, forearm_axes,
+                            dqelv_domega, torque, arms):
+    """:func:`moment_arms` from stacked path points: ``P`` (K, 3) [m], ``f = ∂L/∂P`` (K, 3), ``body`` and
+    ``owner`` (muscle) (K,), moving rates (K, 3) (see :func:`shoulder_pin.moment_arms.point_forces`).
+
+    ``torque`` (5, m, 3) scratch; ``arms`` (11, m) filled [m].
+    """
+    n_joints, m = joint_child.shape[0], arms.shape[1]
+    torque[:] = 0.0
+    moving = arms[10]  # row 10 is written last: use it as the per-muscle moving-point sum meanwhile
+    moving[:] = 0.0
+    for k in range(P.shape[0]):
+        mu = owner[k]
+        f0, f1, f2 = f[k, 0], f[k, 1], f[k, 2]
+        moving[mu] += f0 * rate[k, 0] + f1 * rate[k, 1] + f2 * rate[k, 2]
+        for J in range(n_joints):
+            if body[k] >= joint_child[J]:
+                r0 = P[k, 0] - joint_centre[J, 0]
+                r1 = P[k, 1] - joint_centre[J, 1]
+                r2 = P[k, 2] - joint_centre[J, 2]
+                torque[J, mu, 0] += r1 * f2 - r2 * f1
+                torque[J, mu, 1] += r2 * f0 - r0 * f2
+                torque[J, mu, 2] += r0 * f1 - r1 * f0
+    for mu in range(m):
+        mv = moving[mu]
+        for J in range(n_joints):
+            acc_axis = 0.0
+            for i in range(3):
+                local = (joint_rotation[J, 0, i] * torque[J, mu, 0] + joint_rotation[J, 1, i] * torque[J, mu, 1]
+                         + joint_rotation[J, 2, i] * torque[J, mu, 2])
+                if J < 3:
+                    arms[3 * J + i, mu] = -local
+                else:
+                    acc_axis += local * forearm_axes[J - 3, i]
+            if J >= 3:
+                arms[9 + J - 3, mu] = -acc_axis
+        for i in range(3):
+            arms[6 + i, mu] -= dqelv_domega[i] * mv
