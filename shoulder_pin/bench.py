@@ -69,7 +69,7 @@ def _realtime_stages(rt: RealtimeSolver, qs: list[np.ndarray], loads: list) -> d
     """Per-stage times [s] of the real-time tick (RealtimeProblem's stages, then the tick's QP solve)."""
     pr = rt.problem
     names = ("kinematics", "paths", "moment_arms", "capacity", "qp_build", "qp_solve")
-    out: dict[str, list[float]] = {k: [] for k in names}
+    out: dict[str, list[float]] = {k: [] for k in (*names, "muscles")}
     clock = time.perf_counter
     for q in qs:
         t0 = clock()
@@ -87,6 +87,7 @@ def _realtime_stages(rt: RealtimeSolver, qs: list[np.ndarray], loads: list) -> d
         t6 = clock()
         for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
             out[name].append(dt)
+        out["muscles"].append(t4 - t1)  # lengths + moment arms + capacities of all muscles
     return out
 
 
@@ -118,7 +119,8 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     Returns the ``shoulder-pin bench --json`` object:
 
     * ``machine``; ``stages`` {stage: p50/p99/max µs}: the real-time tick's stages (``kinematics``,
-      ``paths``, ``moment_arms``, ``capacity``, ``qp_build``, ``qp_solve``, ``end_to_end`` =
+      ``paths``, ``moment_arms``, ``capacity``, ``muscles`` = those three together, ``qp_build``,
+      ``qp_solve``, ``end_to_end`` =
       :meth:`RealtimeSolver.solve` with a (14,) ``q``), the plain :func:`~shoulder_pin.statics.solve`
       path (``solve_paths``, ``solve_qp_build``, ``solve_end_to_end``) and ``numpy_paths`` (the numpy
       reference engine, on 50 of the postures);

@@ -332,10 +332,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(f"{'stage':<18}{'p50 [µs]':>11}{'p99 [µs]':>11}{'max [µs]':>11}")
     for name, st in out["stages"].items():
         print(f"{name:<18}{st['p50_us']:11.1f}{st['p99_us']:11.1f}{st['max_us']:11.1f}")
-    st = out["stages"]
-    muscle = sum(st[k]["p50_us"] for k in ("paths", "moment_arms", "capacity"))
-    print(f"real-time tick: paths + moment arms + capacities {muscle:.0f} µs (sum of p50s); "
-          f"its QP by the previous active set on {100 * out['active_set_share']:.0f} % of ticks")
+    print(f"real-time tick: QP solved on the previous tick's active set on {100 * out['active_set_share']:.0f} % "
+          "of ticks ('muscles' = paths + moment arms + capacities)")
     q = out["proxsuite_resolve_us"]
     print(f"warm ProxSuite re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
     w = out["qp_resolve_walk_us"]

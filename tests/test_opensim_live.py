@@ -54,3 +54,65 @@ def test_unseen_postures_match_opensim(model):
     assert pose_err <= POSE_TOL, pose_err
     assert np.median(e) <= MEDIAN_TOL and np.percentile(e, 95) <= P95_TOL and e.max() <= MAX_TOL, \
         (np.median(e), np.percentile(e, 95), e.max())
+
+
+def _shoulder_elv_moment_arms(model, posture):
+    """Our moment arms (m,) about the source's shoulder_elv: the GH rows times ∂ω_GH/∂shoulder_elv.
+
+    R_gh = Rot(a1, q1) Rot(a2, q2) Rot(a3, q3), so a change of q2 alone turns the humerus about
+    Rot(a3, q3)ᵀ a2 in its own frame; the GH rows of ``moment_arms`` are per unit of that angular velocity.
+    """
+    from shoulder_pin.posture import _axis_rotation, opensim_gh_coordinates
+
+    q, _ = opensim_gh_coordinates(model, posture)
+    a2, a3 = (np.asarray(a, float) for a in model.coordinates["shoulder_elv"]["axes"][1:])
+    omega = _axis_rotation(a3, q[2]).T @ a2
+    return model.moment_arms(posture)[6:9].T @ omega
+
+
+def test_shoulder_elv_moment_arms_match_opensim(model):
+    """Moment arms about shoulder_elv against OpenSim on new assembled states.
+
+    * Against −dL/dq of OpenSim's own lengths (central differences, 1e-6 rad): the muscles whose paths
+      are straight, sphere-wrapped or moving-point (the envelope formula is exact there) within 1e-6 m.
+    * Against OpenSim's ``computeMomentArm``: equal for most muscles (median ≤ 1e-6 m over all); the
+      latissimus dorsi are the exception, because OpenSim's ``computeMomentArm`` differs from −dL/dq of its
+      own length for moving path points (by 3–4 mm here: asserted > 1 mm, so a fix in OpenSim shows up).
+    """
+    tool = _tool()
+    om, state = tool.load_model(SETH_OSIM)
+    default = tool.read_coordinates(om, state)
+    coord = om.getCoordinateSet().get("shoulder_elv")
+    exact = ["Coracobrachialis", "TRIlong", "BIC_brevis", "BIC_long", "TeresMinor", "Supraspinatus_P",
+             "LatissimusDorsi_S", "LatissimusDorsi_M", "LatissimusDorsi_I"]
+    idx = [model.muscle_index(n) for n in exact]
+    ld = [model.muscle_index(n) for n in ("LatissimusDorsi_S", "LatissimusDorsi_I")]
+    ms = om.getMuscles()
+    h = 1e-6
+    fd_err, cma_err, ld_gap = 0.0, [], []
+    for q in tool.sample_postures(default, 8, seed=20261214)[1:]:
+        tool.set_coordinates(om, state, q)
+        om.assemble(state)
+        om.realizePosition(state)
+        R_t, _ = tool.body_pose(om, state, "thorax")
+        rot = {b: R_t.T @ tool.body_pose(om, state, b)[0] for b in ("clavicle", "scapula", "humerus")}
+        c = tool.read_coordinates(om, state)
+        posture = model.posture_from_rotations(rot["clavicle"], rot["clavicle"].T @ rot["scapula"],
+                                               rot["scapula"].T @ rot["humerus"], c["elbow_flexion"], c["pro_sup"])
+        ours = _shoulder_elv_moment_arms(model, posture)
+        cma = np.array([ms.get(n).computeMomentArm(state, coord) for n in model.muscle_names])
+        v = coord.getValue(state)
+        lengths = []
+        for dv in (h, -h):
+            coord.setValue(state, v + dv, False)
+            om.realizePosition(state)
+            lengths.append(np.array([ms.get(n).getLength(state) for n in model.muscle_names]))
+        coord.setValue(state, v, False)
+        om.realizePosition(state)
+        fd = -(lengths[0] - lengths[1]) / (2 * h)
+        fd_err = max(fd_err, float(np.abs(ours[idx] - fd[idx]).max()))
+        cma_err.append(np.abs(ours - cma))
+        ld_gap.append(np.abs(cma[ld] - fd[ld]))
+    assert fd_err <= 1e-6, fd_err
+    assert np.median(np.concatenate(cma_err)) <= 1e-6
+    assert np.min(np.concatenate(ld_gap)) > 1e-3  # OpenSim's computeMomentArm, moving path points
