@@ -13,6 +13,7 @@ and centre from ``data.oMi`` — the linear part of the point's Pinocchio frame 
 The latissimus dorsi's moving points add ``f_j · ∂P_j/∂q_elv · ∂q_elv/∂ω_GH`` (q_elv = the source's
 ``shoulder_elv``). Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
 on request, elbow flexion and pronation–supination. Units: metres (N·m of moment per N of tension).
+The sum runs in the compiled :func:`shoulder_pin.kernels.arms.moment_arms_from_points`.
 """
 
 from __future__ import annotations

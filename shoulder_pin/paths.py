@@ -39,8 +39,13 @@ locations, applied at the latest local locations) differs from finite difference
 by up to ~12 mm for Infraspinatus_I; the envelope formula on ``points`` is within ~0.1 mm of it at most
 postures, ~1-2 mm at some.
 
-Tangent points belong to their obstacle's body (for moment arms). Each muscle runs OpenSim's loop on
-its own; the wraps of all muscles that next need the same obstacle type (sphere / cylinder /
+Engines: :func:`compute_paths` runs the "opensim" mode in the compiled kernels of
+:mod:`shoulder_pin.kernels` (``engine="compiled"``, the default: :func:`path_workspace`, ~70 µs for 33
+muscles) or in the vectorised numpy code below (``engine="numpy"``, the reference the kernels are tested
+against, ~7 ms). Both follow exactly the rules above; the "shortest" mode runs in numpy only.
+
+Tangent points belong to their obstacle's body (for moment arms). In the numpy engine each muscle runs
+OpenSim's loop on its own; the wraps of all muscles that next need the same obstacle type (sphere / cylinder /
 ellipsoid, same quadrant and method) are computed in one vectorised call with per-row dimensions,
 choosing at each round the type most muscles wait for (about 10 calls per posture). The Python loop
 is over the muscles' path bookkeeping only.
