@@ -54,6 +54,7 @@ is over the muscles' path bookkeeping only.
 from __future__ import annotations
 
 import itertools
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,7 +74,7 @@ from shoulder_pin.wrapping import (
 )
 
 __all__ = ["ENGINES", "PATH_MODES", "MusclePaths", "PathPlan", "compute_paths", "muscle_lengths", "path_plan",
-           "path_workspace"]
+           "new_path_workspace", "path_workspace"]
 
 _MAX_PASSES = 8
 _PASS_TOL = 0.0005  # OpenSim's convergence tolerance on the path length between passes [m]
@@ -513,17 +514,23 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
     return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t)
 
 
-def path_workspace(model: Model):
-    """The model's :class:`shoulder_pin.kernels.workspace.PathWorkspace` for the "opensim" mode (cached)."""
-    ws = model.__dict__.get("_path_workspace")
-    if ws is None:
-        from shoulder_pin.kernels.workspace import PathWorkspace
+def new_path_workspace(model: Model):
+    """A new :class:`shoulder_pin.kernels.workspace.PathWorkspace` of the model's "opensim" plan (own buffers)."""
+    from shoulder_pin.kernels.workspace import PathWorkspace
 
-        plan = path_plan(model)
-        if plan.moving_error:
-            raise WrappingError(plan.moving_error)
-        ws = PathWorkspace(plan, pass_tol=_PASS_TOL, max_passes=_MAX_PASSES)
-        object.__setattr__(model, "_path_workspace", ws)
+    plan = path_plan(model)
+    if plan.moving_error:
+        raise WrappingError(plan.moving_error)
+    return PathWorkspace(plan, pass_tol=_PASS_TOL, max_passes=_MAX_PASSES)
+
+
+def path_workspace(model: Model):
+    """This thread's :class:`~shoulder_pin.kernels.workspace.PathWorkspace` of the model (cached per thread:
+    the buffers are overwritten by every run, so threads must not share one)."""
+    local = _thread_cache(model)
+    ws = getattr(local, "ws", None)
+    if ws is None:
+        ws = local.ws = new_path_workspace(model)
     return ws
 
 
@@ -558,12 +565,20 @@ class _GHOnly:
 
 
 def gh_coordinates(model: Model) -> GHCoordinates:
-    """The model's cached :class:`GHCoordinates`."""
-    k = model.__dict__.get("_gh_coordinates")
+    """This thread's cached :class:`GHCoordinates` of the model (its buffers are overwritten per call)."""
+    local = _thread_cache(model)
+    k = getattr(local, "gh", None)
     if k is None:
-        k = GHCoordinates(model)
-        object.__setattr__(model, "_gh_coordinates", k)
+        k = local.gh = GHCoordinates(model)
     return k
+
+
+def _thread_cache(model: Model) -> threading.local:
+    local = model.__dict__.get("_path_thread_cache")
+    if local is None:
+        local = threading.local()
+        object.__setattr__(model, "_path_thread_cache", local)
+    return local
 
 
 def _compiled_paths(model: Model, posture: Posture) -> MusclePaths:

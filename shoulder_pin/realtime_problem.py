@@ -28,7 +28,7 @@ from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.kernels.statics import contact_columns, fill_qp
 from shoulder_pin.loads import Load, applied_forces
 from shoulder_pin.model import BODIES, JOINT_CHILD_BODY, Model
-from shoulder_pin.paths import gh_coordinates, path_workspace
+from shoulder_pin.paths import GHCoordinates, new_path_workspace
 from shoulder_pin.posture import Posture
 from shoulder_pin.rhythm import contact_ellipsoid_scales
 from shoulder_pin.statics import (
@@ -90,8 +90,8 @@ class RealtimeProblem:
         self.joint_child = np.array(JOINT_CHILD_BODY, dtype=np.int64)
         self.forearm_axes = np.array([np.asarray(self.pm.joints[J].extract().axis, float) for J in (4, 5)])
         self.R_gh = np.zeros((3, 3))
-        self.ws = path_workspace(model)
-        self.gh = gh_coordinates(model)
+        self.ws = new_path_workspace(model)  # its own buffers: the tick reads them after the run
+        self.gh = GHCoordinates(model)
         e = model.thoracic_ellipsoid
         self._ellipsoid = (np.asarray(e.centre, float), np.ascontiguousarray(e.rotation, dtype=float),
                            np.asarray(e.radii, float), np.asarray(contact_ellipsoid_scales(model), float))

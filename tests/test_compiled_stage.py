@@ -542,3 +542,18 @@ def test_steady_state_ticks_allocate_no_memory(model):
     # positional arguments mallocs its argument tuple every tick and shows here as +200 B per tuple
     assert after - before <= GROWTH_BOUND, report
     assert peaks.max() <= TRANSIENT_BOUND, report
+
+
+# -- 8. threads ------------------------------------------------------------------------------------------
+
+def test_threads_get_their_own_path_buffers(model):
+    """compute_paths from several threads at once equals the serial result (each thread its own workspace)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    postures = [model.rhythm_posture(e, p) for e in (10, 50, 90, 130) for p in (0, 45)]
+    serial = [compute_paths(model, p).lengths for p in postures]
+    with ThreadPoolExecutor(4) as pool:
+        for _ in range(3):
+            threaded = list(pool.map(lambda p: compute_paths(model, p).lengths, postures))
+            for a, b in zip(serial, threaded):
+                np.testing.assert_array_equal(a, b)
