@@ -73,8 +73,17 @@ from shoulder_pin.wrapping import (
     _sphere_core,
 )
 
-__all__ = ["ENGINES", "PATH_MODES", "MusclePaths", "PathPlan", "compute_paths", "muscle_lengths", "path_plan",
-           "new_path_workspace", "path_workspace"]
+__all__ = [
+    "ENGINES",
+    "PATH_MODES",
+    "MusclePaths",
+    "PathPlan",
+    "compute_paths",
+    "muscle_lengths",
+    "new_path_workspace",
+    "path_plan",
+    "path_workspace",
+]
 
 _MAX_PASSES = 8
 _PASS_TOL = 0.0005  # OpenSim's convergence tolerance on the path length between passes [m]

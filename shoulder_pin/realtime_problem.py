@@ -144,7 +144,7 @@ class RealtimeProblem:
         """``f_act``, ``f_pas`` (m,) [N] of the last paths."""
         ws = self.ws
         if self.options.passive == "equilibrium":
-            f_act, f_pas = muscle_capacity(self.model, ws.lengths, "equilibrium")
+            _f_act, f_pas = muscle_capacity(self.model, ws.lengths, "equilibrium")  # f_act: the kernel's (rigid)
             ws.capacity(*self._hill, False)
             ws.f_pas[:] = f_pas
         else:
