@@ -259,7 +259,7 @@ class RealtimeSolver:
             raise ShoulderPinError(f"mass_kg must be finite and ≥ 0, got {mass_kg}")
         pr.fill(self._last_q, ())  # the unloaded pose QP (the next tick refills it)
         qp = QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb, ub=pr.ub)
-        frame = load_frame(model, None, pr.data)
+        frame = load_frame(model, None, pr.pinocchio_data())
         elbow = frame[0]
         Jt = np.zeros((model.nv, 3))
         for c in range(3):  # generalized force of a unit elbow force along thorax axis c

@@ -25,9 +25,12 @@ from shoulder_pin.errors import ShoulderPinError
 from shoulder_pin.glenoid import glenoid_cone
 from shoulder_pin.hill import hill_parameters, muscle_capacity
 from shoulder_pin.kernels.arms import add_generalized_force
+from shoulder_pin.kernels.kinematics import REVOLUTE as _REVOLUTE
+from shoulder_pin.kernels.kinematics import SPHERICAL as _SPHERICAL
+from shoulder_pin.kernels.kinematics import forward_kinematics
 from shoulder_pin.kernels.statics import contact_columns, fill_qp
 from shoulder_pin.loads import Load, applied_forces
-from shoulder_pin.model import BODIES, JOINT_CHILD_BODY, Model
+from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
 from shoulder_pin.paths import GHCoordinates, new_path_workspace
 from shoulder_pin.posture import Posture
 from shoulder_pin.rhythm import contact_ellipsoid_scales
@@ -84,19 +87,35 @@ class RealtimeProblem:
         self.pm = model.pin_spherical
         self.data = self.pm.createData()
         self._zero_v = np.zeros(model.nv)
-        self.frame_ids = [model.frame_ids[b] for b in BODIES]
-        self.R, self.t = np.zeros((len(BODIES), 3, 3)), np.zeros((len(BODIES), 3))
-        self.joint_R, self.joint_c = np.zeros((5, 3, 3)), np.zeros((5, 3))
+        self._q = np.zeros(self.pm.nq)
+        self._frames_current = False
+        # compiled kinematics: the body frames (BODIES order), then the TS and AI contact landmarks
+        pm = self.pm
+        e = model.thoracic_ellipsoid
+        frames = [pm.frames[model.frame_ids[n]] for n in (*BODIES, *e.landmarks)]
+        self._fk = (np.array(pm.parents, dtype=np.int64),
+                    np.array([_SPHERICAL if pm.joints[i].nq == 4 else _REVOLUTE for i in range(pm.njoints)], dtype=np.int64),
+                    np.array([pm.joints[i].idx_q for i in range(pm.njoints)], dtype=np.int64),
+                    np.array([np.asarray(pm.joints[i].extract().axis, float) if pm.joints[i].nq == 1 and i > 0
+                              else np.zeros(3) for i in range(pm.njoints)]),
+                    np.array([pm.jointPlacements[i].rotation for i in range(pm.njoints)]),
+                    np.array([pm.jointPlacements[i].translation for i in range(pm.njoints)]),
+                    np.array([f.parentJoint for f in frames], dtype=np.int64),
+                    np.array([f.placement.rotation for f in frames]), np.array([f.placement.translation for f in frames]))
+        self._joint_R_all, self._joint_t_all = np.zeros((pm.njoints, 3, 3)), np.zeros((pm.njoints, 3))
+        self._frame_R, self._frame_t = np.zeros((len(frames), 3, 3)), np.zeros((len(frames), 3))
+        self._fk_work = np.zeros((2, 3, 3))
+        nb = len(BODIES)
+        self.R, self.t = self._frame_R[:nb], self._frame_t[:nb]  # views: filled by the kinematics kernel
+        self.contact_points = self._frame_t[nb:nb + 2]
+        self.joint_R, self.joint_c = self._joint_R_all[1:6], self._joint_t_all[1:6]
         self.joint_child = np.array(JOINT_CHILD_BODY, dtype=np.int64)
         self.forearm_axes = np.array([np.asarray(self.pm.joints[J].extract().axis, float) for J in (4, 5)])
         self.R_gh = np.zeros((3, 3))
         self.ws = new_path_workspace(model)  # its own buffers: the tick reads them after the run
         self.gh = GHCoordinates(model)
-        e = model.thoracic_ellipsoid
         self._ellipsoid = (np.asarray(e.centre, float), np.ascontiguousarray(e.rotation, dtype=float),
                            np.asarray(e.radii, float), np.asarray(contact_ellipsoid_scales(model), float))
-        self._contact_ids = [model.frame_ids[n] for n in e.landmarks]
-        self.contact_points = np.zeros((2, 3))
         self.cols, self.dirs = np.zeros((model.nv, 2)), np.zeros((2, 3))
         self.allowed = np.zeros(2, dtype=np.bool_)
         self._normal, self._zero3 = np.zeros(3), np.zeros(3)
@@ -116,21 +135,23 @@ class RealtimeProblem:
 
     # the stages of fill(), in order (separate for the benchmark)
     def kinematics(self, q: np.ndarray) -> None:
-        """Pinocchio frames and RNEA gravity torques at ``q``; body and joint frames; source GH coordinates."""
+        """RNEA gravity torques (Pinocchio) at ``q``; body, contact and joint frames (compiled); GH coordinates."""
         pm, data = self.pm, self.data
-        pin.framesForwardKinematics(pm, data, q)
-        self.tau_req[:] = pin.rnea(pm, data, q, self._zero_v, self._zero_v)  # gravity; fills data.f
-        R, t = self.R, self.t
-        for i, fid in enumerate(self.frame_ids):
-            M = data.oMf[fid]
-            R[i] = M.rotation
-            t[i] = M.translation
-        for J in range(5):
-            M = data.oMi[J + 1]
-            self.joint_R[J] = M.rotation
-            self.joint_c[J] = M.translation
+        self._q[:] = q
+        self._frames_current = False
+        self.tau_req[:] = pin.rnea(pm, data, q, self._zero_v, self._zero_v)  # gravity; fills data.f (joint frames)
+        forward_kinematics(q, *self._fk, self._joint_R_all, self._joint_t_all, self._frame_R, self._frame_t,
+                           self._fk_work)
+        R = self.R
         np.matmul(R[_SCAPULA].T, R[_HUMERUS], out=self.R_gh)
         self.q_gh, self.gh_rates = self.gh(self.R_gh)
+
+    def pinocchio_data(self) -> pin.Data:
+        """Pinocchio data with every joint and frame placement of the last :meth:`kinematics` call."""
+        if not self._frames_current:
+            pin.framesForwardKinematics(self.pm, self.data, self._q)
+            self._frames_current = True
+        return self.data
 
     def paths(self) -> np.ndarray:
         """Muscle paths (compiled); returns the lengths (m,) [m]."""
@@ -159,19 +180,18 @@ class RealtimeProblem:
         self.tau_ext[:] = 0.0
         self.gh_load[:] = 0.0
         if loads:
+            data = self.pinocchio_data()  # the loads' points
             for body, point, force, couple in applied_forces(self.model, data, tuple(loads)):
                 add_generalized_force(self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, body,
                                       point, force, couple, self.tau_ext)
                 if body >= _HUMERUS:
                     self.gh_load += force
-        for i, fid in enumerate(self._contact_ids):
-            self.contact_points[i] = data.oMf[fid].translation
         centre, rot, radii, scales = self._ellipsoid
         contact_columns(self.contact_points, centre, rot, radii, scales, self.options.contact_tolerance, _SCAPULA,
                         self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self._zero3, self._normal,
                         self.cols, self.dirs, self.allowed)
-        Mgh = data.oMi[self._gh_joint]
-        np.matmul(Mgh.rotation, data.f[self._gh_joint].linear, out=self.gh_rnea)
+        # RNEA's force through the GH joint, from its joint frame (data.f) to the thorax frame
+        np.matmul(self.joint_R[BALL_JOINTS.index("gh")], data.f[self._gh_joint].linear, out=self.gh_rnea)
         fill_qp(ws.arms, ws.f_act, ws.f_pas, self.cols, self.allowed, self.tau_req, self.tau_ext, self.S, ws.subtree[2],
                 self.gh_rnea, self.gh_load, self.cone_local, R[_SCAPULA], self.weights, self.scale, _REG_A,
                 _CONTACT_UNIT, self.stress_objective, self.A_full, self.b_full, self.H, self.g, self.A, self.b,

@@ -303,7 +303,13 @@ LOADS = {
 }
 
 
-def _assert_equal_rel(actual, expected, what, tol=1e-12):
+#: the real-time fill's own kinematics (quaternion → matrix, chain products) differ from Pinocchio's by
+#: ~1e-16; through the path lengths (metres) into the capacities and the cone rows (N per activation, up
+#: to ~3e3) that is a few 1e-12 relative: 1e-11 leaves a margin and still catches any real difference
+FILL_TOL = 1e-11
+
+
+def _assert_equal_rel(actual, expected, what, tol=FILL_TOL):
     """Equal to ``tol`` relative to max(1, |entry|); infinite entries must be identical."""
     a, e = np.asarray(actual, float), np.asarray(expected, float)
     assert a.shape == e.shape, f"{what}: shape {a.shape} != {e.shape}"
@@ -557,3 +563,26 @@ def test_threads_get_their_own_path_buffers(model):
             threaded = list(pool.map(lambda p: compute_paths(model, p).lengths, postures))
             for a, b in zip(serial, threaded):
                 np.testing.assert_array_equal(a, b)
+
+
+def test_kinematics_kernel_equals_pinocchio(model):
+    """The real-time fill's compiled forward kinematics against Pinocchio's framesForwardKinematics."""
+    import pinocchio as pin
+
+    rp = RealtimeProblem(model, StaticsOptions())
+    data = model.pin_spherical.createData()
+    names = (*BODIES, *model.thoracic_ellipsoid.landmarks)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        p = model.rhythm_posture(rng.uniform(0, 150), rng.uniform(-20, 100), rng.uniform(-40, 40),
+                                 elbow_flexion=rng.uniform(0, 2.0))
+        q = np.array(p.q)
+        rp.kinematics(q)
+        pin.framesForwardKinematics(model.pin_spherical, data, q)
+        for i, name in enumerate(names):
+            M = data.oMf[model.frame_ids[name]]
+            np.testing.assert_allclose(rp._frame_R[i], M.rotation, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(rp._frame_t[i], M.translation, rtol=0, atol=1e-15)
+        for J in range(5):
+            np.testing.assert_allclose(rp.joint_R[J], data.oMi[J + 1].rotation, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(rp.joint_c[J], data.oMi[J + 1].translation, rtol=0, atol=1e-15)
