@@ -122,8 +122,8 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
       ``paths``, ``moment_arms``, ``capacity``, ``muscles`` = those three together, ``qp_build``,
       ``qp_solve``, ``end_to_end`` =
       :meth:`RealtimeSolver.solve` with a (14,) ``q``), the plain :func:`~shoulder_pin.statics.solve`
-      path (``solve_paths``, ``solve_qp_build``, ``solve_end_to_end``) and ``numpy_paths`` (the numpy
-      reference engine, on 50 of the postures);
+      path (``solve_paths``, ``solve_qp_build``, ``solve_end_to_end``), ``numpy_paths`` (the numpy
+      reference engine) and ``shortest_paths`` (the "shortest" path mode, compiled), on 50 of the postures;
     * ``end_to_end_us`` and ``qp_solve_us``: the real-time tick and its warm QP solve (the previous
       tick's active set, ProxSuite when it changed; ``active_set_share`` of the ticks took the former);
       ``proxsuite_resolve_us``: a warm ProxSuite re-solve after a change of b; ``qp_resolve_walk_us``:
@@ -158,6 +158,7 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     say("numpy reference paths")
     sample = postures[:: max(1, len(postures) // 50)]
     stages["numpy_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p, engine="numpy"), sample))
+    stages["shortest_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p, "shortest"), sample))
     problems = [build_problem(model, p, loads, opts, paths=pa) for p, pa in pairs[:: max(1, len(pairs) // 50)]]
     qp0 = problems[0].qp
     fast = ProxQPSolver(qp0.n, qp0.n_eq, qp0.n_in, **PROXQP_DEFAULTS)

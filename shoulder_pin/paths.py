@@ -342,6 +342,8 @@ def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engi
             return _compiled_paths(model, posture)
         return _compute_paths(model, posture)
     if mode == "shortest":
+        if engine == "compiled":
+            return _compiled_paths(model, posture, "shortest")
         return _compute_paths(model, posture, stale_points=False, multi_wrap_cylinder="geodesic",
                               ellipsoid_method="geodesic", pass_tol=_SHORTEST_PASS_TOL, max_passes=_SHORTEST_MAX_PASSES)
     raise WrappingError(f"unknown path mode {mode!r}; valid modes are: {', '.join(PATH_MODES)}")
@@ -523,23 +525,33 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
     return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t)
 
 
-def new_path_workspace(model: Model):
-    """A new :class:`shoulder_pin.kernels.workspace.PathWorkspace` of the model's "opensim" plan (own buffers)."""
+def new_path_workspace(model: Model, mode: str = "opensim"):
+    """A new :class:`shoulder_pin.kernels.workspace.PathWorkspace` of the model for a path mode (own buffers)."""
     from shoulder_pin.kernels.workspace import PathWorkspace
 
-    plan = path_plan(model)
+    if mode == "opensim":
+        plan = path_plan(model)
+        kwargs = {"pass_tol": _PASS_TOL, "max_passes": _MAX_PASSES}
+    elif mode == "shortest":
+        plan = path_plan(model, "geodesic", "geodesic")
+        kwargs = {"stale_points": False, "pass_tol": _SHORTEST_PASS_TOL, "max_passes": _SHORTEST_MAX_PASSES}
+    else:
+        raise WrappingError(f"unknown path mode {mode!r}; valid modes are: {', '.join(PATH_MODES)}")
     if plan.moving_error:
         raise WrappingError(plan.moving_error)
-    return PathWorkspace(plan, pass_tol=_PASS_TOL, max_passes=_MAX_PASSES)
+    return PathWorkspace(plan, **kwargs)
 
 
-def path_workspace(model: Model):
-    """This thread's :class:`~shoulder_pin.kernels.workspace.PathWorkspace` of the model (cached per thread:
-    the buffers are overwritten by every run, so threads must not share one)."""
+def path_workspace(model: Model, mode: str = "opensim"):
+    """This thread's :class:`~shoulder_pin.kernels.workspace.PathWorkspace` of the model for ``mode`` (cached
+    per thread: the buffers are overwritten by every run, so threads must not share one)."""
     local = _thread_cache(model)
-    ws = getattr(local, "ws", None)
+    spaces = getattr(local, "ws", None)
+    if spaces is None:
+        spaces = local.ws = {}
+    ws = spaces.get(mode)
     if ws is None:
-        ws = local.ws = new_path_workspace(model)
+        ws = spaces[mode] = new_path_workspace(model, mode)
     return ws
 
 
@@ -590,9 +602,9 @@ def _thread_cache(model: Model) -> threading.local:
     return local
 
 
-def _compiled_paths(model: Model, posture: Posture) -> MusclePaths:
+def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim") -> MusclePaths:
     """:func:`compute_paths` in the compiled kernels; the outputs copied into a :class:`MusclePaths`."""
-    ws = path_workspace(model)
+    ws = path_workspace(model, mode)
     plan = ws.plan
     R, t = _body_frames(model, posture)
     q_gh, dq_dw = (a.copy() for a in gh_coordinates(model)(np.ascontiguousarray(posture.gh), posture))

@@ -10,8 +10,8 @@ allocated once. The QP equals ``build_problem``'s to round-off (tested).
 
 Supported options: the QP criteria (stress2, volume_stress2, activation2), every GH cone, every
 ``sc_axial`` mode, reserves, ``balance_elbow``; passive "off" and "rigid" in the kernels ("equilibrium"
-falls back to numpy and allocates); the "opensim" path mode. Velocities and accelerations are zero
-(quasi-static control ticks).
+falls back to numpy and allocates); both path modes ("shortest": ~0.8 ms a tick for its geodesic
+wraps). Velocities and accelerations are zero (quasi-static control ticks).
 """
 
 from __future__ import annotations
@@ -56,8 +56,6 @@ class RealtimeProblem:
     def __init__(self, model: Model, options: StaticsOptions, reference: Posture | None = None):
         if options.criterion in LP_CRITERIA:
             raise ShoulderPinError("the real-time problem holds the QP criteria: stress2, volume_stress2, activation2")
-        if options.path_mode != "opensim":
-            raise ShoulderPinError("the real-time problem runs the 'opensim' path mode only")
         self.model, self.options = model, options
         ref = build_problem(model, reference if reference is not None else model.rest_posture, (), options)
         self.template = ref
@@ -112,7 +110,7 @@ class RealtimeProblem:
         self.joint_child = np.array(JOINT_CHILD_BODY, dtype=np.int64)
         self.forearm_axes = np.array([np.asarray(self.pm.joints[J].extract().axis, float) for J in (4, 5)])
         self.R_gh = np.zeros((3, 3))
-        self.ws = new_path_workspace(model)  # its own buffers: the tick reads them after the run
+        self.ws = new_path_workspace(model, options.path_mode)  # its own buffers: the tick reads them after the run
         self.gh = GHCoordinates(model)
         self._ellipsoid = (np.asarray(e.centre, float), np.ascontiguousarray(e.rotation, dtype=float),
                            np.asarray(e.radii, float), np.asarray(contact_ellipsoid_scales(model), float))

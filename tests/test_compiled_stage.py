@@ -586,3 +586,15 @@ def test_kinematics_kernel_equals_pinocchio(model):
         for J in range(5):
             np.testing.assert_allclose(rp.joint_R[J], data.oMi[J + 1].rotation, rtol=0, atol=1e-15)
             np.testing.assert_allclose(rp.joint_c[J], data.oMi[J + 1].translation, rtol=0, atol=1e-15)
+
+
+def test_compiled_shortest_mode_equals_numpy_reference(model):
+    """The "shortest" path mode (geodesic wraps, fresh tangent points, passes to 1e-12) in the kernels."""
+    rng = np.random.default_rng(5)
+    for _ in range(8):
+        p = model.rhythm_posture(rng.uniform(0, 150), rng.uniform(-20, 100), rng.uniform(-40, 40))
+        a, b = compute_paths(model, p, "shortest"), compute_paths(model, p, "shortest", engine="numpy")
+        np.testing.assert_allclose(a.lengths, b.lengths, rtol=0, atol=1e-12)
+        assert a.wrapped == b.wrapped
+        for x, y in zip(a.points, b.points):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)

@@ -3,11 +3,14 @@
 The kernel runs the reference's operations in the same order (including Eberly's Newton iterates of
 the hybrid fan), so codes are equal and tangent points / arcs agree to round-off: the observed floor
 is ~5e-16 m (the libm and numpy transcendental functions differ in the last bit); ``TOL`` leaves room.
+The geodesic method adds a Newton iteration on top; see the comment above its tests for the few
+segments where round-off decides between the geodesic and the hybrid fallback.
 """
 
 from __future__ import annotations
 
 import inspect
+from itertools import groupby
 
 import numpy as np
 import pytest
@@ -25,15 +28,30 @@ _MU_MIN, _MU_MAX = 0.7073, 0.9  # the hybrid method's thresholds (shoulder_pin.w
 
 
 def _reference(p, s, radii, axis, sign, method):
+    """Code, ``t1 t2 arc``, mirrored, and (method geodesic, wrapped) whether the hybrid result was kept."""
     res = ellipsoid_core(p[None], s[None], radii, axis, sign, method, "straight", geometry=True)
     mirrored = bool(res["mirrored"][0]) if "mirrored" in res else False
-    return int(res["code"][0]), np.concatenate([res["t1"][0], res["t2"][0], res["arc"]]), mirrored
+    # res["draw"][4]: the reference's acceptance of the geodesic, per segment that cuts the ellipsoid
+    fallback = method == "geodesic" and bool(res["wrapped"][0]) and not bool(res["draw"][4][0])
+    return int(res["code"][0]), np.concatenate([res["t1"][0], res["t2"][0], res["arc"]]), mirrored, fallback
+
+
+_METHOD = {"hybrid": K.HYBRID, "midpoint": K.MIDPOINT, "geodesic": K.GEODESIC}
 
 
 def _kernel(p, s, radii, axis, sign, method):
     out = np.full(7, np.nan)
-    code = K.ellipsoid_wrap(p, s, radii, axis, sign, K.HYBRID if method == "hybrid" else K.MIDPOINT, out)
+    code = K.ellipsoid_wrap(p, s, radii, axis, sign, _METHOD[method], out)
     return code, out
+
+
+def _kernel_fallback(p, s, radii, axis, sign, got):
+    """Whether the kernel's geodesic result ``got`` is its hybrid result (the geodesic was rejected).
+
+    The kernel does not report its choice; an accepted geodesic differs from the planar path it
+    starts from (Newton moves it by far more than round-off), so bit equality identifies a rejection.
+    """
+    return np.array_equal(_kernel(p, s, radii, axis, sign, "hybrid")[1], got)
 
 
 def _hybrid_class(p, s, radii):
@@ -54,22 +72,51 @@ def _hybrid_class(p, s, radii):
     return "fan" if mub <= _MU_MIN else ("axial" if mub >= _MU_MAX else "blend")
 
 
-def _compare(segments):
-    """Run kernel and reference on ``(p, s, radii, axis, sign, method)`` rows; return the statistics."""
+def _batch_reference(P, S, radii, axis, sign, method):
+    """:func:`_reference` of every row of ``P``, ``S`` from ONE ``ellipsoid_core`` call (``radii``: one row or
+    one per row). The vectorised reference runs a one-row call's operations on each row (equal to the bit
+    on the sets here) and is ~15x faster for the geodesic. A wrapped geodesic row fell back when its
+    result is the hybrid one to the bit (an accepted geodesic is moved by Newton far beyond round-off)."""
+    res = ellipsoid_core(P, S, radii, axis, sign, method, "straight", geometry=True)
+    vec = np.concatenate([res["t1"], res["t2"], res["arc"][:, None]], axis=1)
+    fallback = np.zeros(len(P), bool)
+    if method == "geodesic":
+        hyb = ellipsoid_core(P, S, radii, axis, sign, "hybrid", "straight")
+        fallback = res["wrapped"] & (vec == np.concatenate([hyb["t1"], hyb["t2"], hyb["arc"][:, None]], axis=1)).all(1)
+    mirrored = res.get("mirrored", np.zeros(len(P), bool))
+    return [(int(res["code"][i]), vec[i], bool(mirrored[i]), bool(fallback[i])) for i in range(len(P))]
+
+
+def _compare(segments, refs=None):
+    """Run kernel and reference on ``(p, s, radii, axis, sign, method)`` rows; return the statistics.
+
+    ``refs``: precomputed :func:`_reference` results of the rows (default: one reference call per row).
+    Geodesic rows where kernel and reference differ in keeping the hybrid result are listed in
+    ``fallback_disagree`` (row, kernel's choice) and left out of the error statistics.
+    """
     stats = {"n": 0, "code_mismatch": [], "err": np.zeros(3), "worst": None, "codes": {}, "classes": {},
-             "mirrored": 0, "on_surface": 0}
+             "mirrored": 0, "on_surface": 0, "fallback_ref": 0, "fallback_kernel": 0, "fallback_disagree": []}
     for i, (p, s, radii, axis, sign, method) in enumerate(segments):
-        code_r, ref, mirrored = _reference(p, s, radii, axis, sign, method)
+        code_r, ref, mirrored, fallback = _reference(p, s, radii, axis, sign, method) if refs is None else refs[i]
         code_k, got = _kernel(p, s, radii, axis, sign, method)
         stats["n"] += 1
         if code_k != code_r:
             stats["code_mismatch"].append((i, code_k, code_r))
         assert np.isfinite(got).all(), f"segment {i}: kernel output not finite: {got}"
-        err = np.abs(got - ref)
-        e = np.array([err[0:3].max(), err[3:6].max(), err[6]])
-        if e.max() > stats["err"].max():
-            stats["worst"] = (i, e.max())
-        stats["err"] = np.maximum(stats["err"], e)
+        agree = True
+        if method == "geodesic" and code_k == MANDATORY == code_r:
+            fb_k = _kernel_fallback(p, s, radii, axis, sign, got)
+            stats["fallback_ref"] += fallback
+            stats["fallback_kernel"] += fb_k
+            if fb_k != fallback:
+                stats["fallback_disagree"].append((i, fb_k))
+                agree = False
+        if agree:
+            err = np.abs(got - ref)
+            e = np.array([err[0:3].max(), err[3:6].max(), err[6]])
+            if e.max() > stats["err"].max():
+                stats["worst"] = (i, e.max())
+            stats["err"] = np.maximum(stats["err"], e)
         stats["codes"][code_r] = stats["codes"].get(code_r, 0) + 1
         if code_r == MANDATORY:
             cls = "midpoint" if method == "midpoint" else _hybrid_class(p, s, radii)
@@ -81,11 +128,32 @@ def _compare(segments):
     return stats
 
 
-def _assert_equal(stats, what):
+def _assert_equal(stats, what, segments=None, max_disagree=0):
+    """Equal codes and results to ``TOL``; at most ``max_disagree`` geodesic rows of ``segments`` where kernel
+    and reference differ in keeping the hybrid result, each decided by round-off (:func:`_roundoff_decided`)."""
     assert not stats["code_mismatch"], f"{what}: codes differ (row, kernel, reference): {stats['code_mismatch'][:5]}"
+    dis = stats["fallback_disagree"]
+    assert len(dis) <= max_disagree, (f"{what}: kernel and reference differ in keeping the hybrid result instead "
+                                      f"of the geodesic on {len(dis)} rows (row, kernel's choice): {dis[:5]}")
+    for i, fb_k in dis:
+        assert _roundoff_decided(segments[i], fb_k), f"{what}: row {i}: fallback choice differs, not by round-off"
     t1, t2, arc = stats["err"]
     assert max(t1, t2, arc) <= TOL, (f"{what}: max |kernel - reference| t1 {t1:.2e}, t2 {t2:.2e}, arc {arc:.2e} m "
                                      f"(worst row {stats['worst']}) > {TOL:.0e} m")
+
+
+def _roundoff_decided(segment, kernel_fallback):
+    """Whether the reference makes the kernel's choice (keep the hybrid result or not) on ``segment`` with
+    one coordinate of ``p`` or ``s`` moved by one ulp (12 tries): the choice is then decided by round-off."""
+    p, s, radii, axis, sign, method = segment
+    for k in range(6):
+        for to in (np.inf, -np.inf):
+            pp, ss = p.copy(), s.copy()
+            x = pp if k < 3 else ss
+            x[k % 3] = np.nextafter(x[k % 3], to)
+            if _reference(pp, ss, radii, axis, sign, method)[3] == kernel_fallback:
+                return True
+    return False
 
 
 # ------------------------------------------------------------------------------------------ E(phi|m)
@@ -126,7 +194,9 @@ def obstacle_radii(model):
     return radii
 
 
-def test_random_segments_match_reference(obstacle_radii):
+@pytest.fixture(scope="module")
+def random_rows(obstacle_radii):
+    """Random ``(p, s, radii, axis, sign, method)`` rows: 150 hybrid and 40 midpoint per obstacle and quadrant."""
     rng = np.random.default_rng(2024)
     rows = []
     for radii in obstacle_radii.values():
@@ -135,7 +205,11 @@ def test_random_segments_match_reference(obstacle_radii):
             for method, n in (("hybrid", 150), ("midpoint", 40)):
                 p, s = _points(radii, n, rng), _points(radii, n, rng)
                 rows += [(p[i], s[i], radii, axis, sign, method) for i in range(n)]
-    stats = _compare(rows)
+    return rows
+
+
+def test_random_segments_match_reference(random_rows):
+    stats = _compare(random_rows)
     _assert_equal(stats, "random segments")
     # every branch is exercised
     assert set(stats["codes"]) == {NO_WRAP, INSIDE, MANDATORY}
@@ -163,7 +237,7 @@ def test_degenerate_segments_match_reference(obstacle_radii):
              ((X, 2 * Y, 1.0001 * Z), (X, -2 * Y, 1.0001 * Z)),  # grazing
              ((1e3, 1.0, 2.0), (-1e3, 3.0, 1.0))]  # far
     rows = [(np.array(p, float), np.array(s, float), a, *_parse_quadrant(q), m)
-            for p, s in cases for q in ("all", "+x", "-y", "+z") for m in ("hybrid", "midpoint")]
+            for p, s in cases for q in ("all", "+x", "-y", "+z") for m in ("hybrid", "midpoint", "geodesic")]
     with np.errstate(all="ignore"):  # the reference's degenerate plane divides by zero (unused rows)
         stats = _compare(rows)
     _assert_equal(stats, "degenerate segments")
@@ -204,3 +278,97 @@ def test_library_segments_match_reference(library_segments):
     _assert_equal(stats, "library segments")
     assert stats["codes"].get(MANDATORY, 0) > 300
     assert {"fan", "blend", "axial", "midpoint"} <= set(stats["classes"]), stats["classes"]
+
+
+
+# ---------------------------------------------------------------------------------------- geodesic
+# The geodesic is a Newton iteration started from the planar (hybrid) path, whose kernel and reference
+# results differ by round-off (~5e-16 m, see the module docstring). Where Newton converges well both
+# land on the same geodesic to ~1e-14 m (measured: 6.6e-15 m random, 2.1e-16 m library), inside TOL.
+# But on some segments the step-limited iteration wanders for ~10 steps before it converges, amplifying
+# round-off, and its convergence lands next to the 15-iteration cap: whether the geodesic is kept (or the
+# hybrid result) is then decided by round-off. The reference's own choice flips there when p or s moves
+# by one ulp. Measured: 1 such row among 1274 wrapped random rows (443 hybrid fallbacks in the reference,
+# 444 in the kernel), none among the library's segments (no fallback in either). Such rows are allowed,
+# few and each checked to flip under a one-ulp change (_roundoff_decided); all others must agree to TOL.
+def test_geodesic_random_segments_match_reference(random_rows, monkeypatch):
+    import shoulder_pin.wrap_ellipsoid as W
+
+    rows, refs, newton = [], [], []
+    original = W._geodesic
+
+    def record(X1, X2, t1, arc, a, **kw):
+        res = original(X1, X2, t1, arc, a, **kw)
+        ok, x0, xe, ell, _ = res  # copies: the caller updates ok in place (its acceptance rule)
+        newton.append(((X1, X2, t1, arc, np.broadcast_to(a, X1.shape)), (ok.copy(), x0.copy(), xe.copy(), ell.copy())))
+        return res
+
+    monkeypatch.setattr(W, "_geodesic", record)
+    # the hybrid rows, in runs that share radii and quadrant (one reference call each)
+    for (_, _, _, method), run in groupby(random_rows, key=lambda r: (r[2].tobytes(), r[3], r[4], r[5])):
+        block = list(run)
+        if method != "hybrid":
+            continue
+        rows += [(*r[:5], "geodesic") for r in block]
+        _, _, radii, axis, sign, _ = block[0]
+        refs += _batch_reference(np.array([r[0] for r in block]), np.array([r[1] for r in block]), radii,
+                                 axis, sign, "geodesic")
+    monkeypatch.setattr(W, "_geodesic", original)
+    stats = _compare(rows, refs)
+    _assert_equal(stats, "random segments, geodesic", rows, max_disagree=3)
+    assert stats["codes"][MANDATORY] > 1000 and stats["fallback_ref"] > 100, stats
+    # the Newton shooting alone, from the reference's own planar start: the same geodesic; a different
+    # success flag only where the reference converges on its last (15th) iteration, or on the first one
+    # after the cap (measured: 1 of 1274 rows, from the libm / numpy cos and sin inside the shooting)
+    n_ok, err, flips = 0, 0.0, 0
+    for (X1, X2, t1, arc, a), (ok, x0, xe, ell) in newton:
+        for i in range(len(X1)):
+            got = K._geodesic(*a[i], *X1[i], *X2[i], *t1[i], arc[i])
+            if got[0] != ok[i]:
+                flips += 1
+                near_cap = [bool(original(X1[i:i + 1], X2[i:i + 1], t1[i:i + 1], arc[i:i + 1], a[i:i + 1],
+                                          iters=n)[0][0]) for n in (14, 16)]
+                assert near_cap == [False, True], f"Newton: kernel ok {got[0]}, reference {ok[i]}, not at the cap"
+            elif ok[i]:
+                n_ok += 1
+                err = max(err, np.abs(np.array(got[1:]) - np.concatenate([x0[i], xe[i], [ell[i]]])).max())
+    # scaled coordinates (metres * ~10-40); measured 4.5e-13 (geodesics the span test then rejects included)
+    assert flips <= 3 and n_ok > 900 and err <= 1e-11, (flips, n_ok, err)
+
+
+@pytest.fixture(scope="module")
+def shortest_segments(model):
+    """The geodesic ellipsoid segments of ``compute_paths(..., "shortest")`` (the numpy engine) over
+    20 postures, with the library's own (batched) reference results, recorded from ``paths._wrap_rows``."""
+    rows, refs = [], []
+    original = paths._wrap_rows
+
+    def record(key, P, S, dims):
+        kind, axis, sign, method = key
+        if kind == "ellipsoid" and method == "geodesic":
+            rows.extend((P[i].copy(), S[i].copy(), np.array(dims[i], float), axis, sign, method)
+                        for i in range(len(P)))
+            refs.extend(_batch_reference(P, S, dims, axis, sign, method))
+        return original(key, P, S, dims)
+
+    postures = trajectory(model, 14) + [model.rhythm_posture(e, plane) for e in (0.0, 60.0, 150.0)
+                                        for plane in (-20.0, 80.0)]
+    paths._wrap_rows = record
+    try:
+        for posture in postures:
+            paths.compute_paths(model, posture, "shortest", engine="numpy")
+    finally:
+        paths._wrap_rows = original
+    assert rows, "no geodesic ellipsoid segment recorded (paths._wrap_rows not used?)"
+    return rows, refs
+
+
+def test_geodesic_library_segments_match_reference(shortest_segments):
+    rows, refs = shortest_segments
+    stats = _compare(rows, refs)
+    _assert_equal(stats, "shortest-mode segments", rows, max_disagree=1)
+    assert stats["codes"].get(MANDATORY, 0) > 300, stats["codes"]
+    # the batched library call equals one-row reference calls (checked on a sample)
+    for i in range(0, len(rows), 25):
+        code, vec, _, fallback = _reference(*rows[i])
+        assert code == refs[i][0] and fallback == refs[i][3] and np.array_equal(vec, refs[i][1]), i

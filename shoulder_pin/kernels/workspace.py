@@ -19,11 +19,12 @@ __all__ = ["PathWorkspace", "kernel_supports"]
 
 _KIND = {"sphere": _paths.KIND_SPHERE, "cylinder": _paths.KIND_CYLINDER, "ellipsoid": _paths.KIND_ELLIPSOID}
 _METHOD = {("sphere", "hybrid"): 0, ("cylinder", "opensim"): 0, ("cylinder", "iterated"): 1,
-           ("cylinder", "geodesic"): 2, ("ellipsoid", "hybrid"): 0, ("ellipsoid", "midpoint"): 1}
+           ("cylinder", "geodesic"): 2, ("ellipsoid", "hybrid"): 0, ("ellipsoid", "midpoint"): 1,
+           ("ellipsoid", "geodesic"): 2}
 
 
 def kernel_supports(plan) -> bool:
-    """True when every wrap of ``plan`` uses a method the kernels implement (not the ellipsoid geodesic)."""
+    """True when every wrap of ``plan`` uses a method the kernels implement."""
     return all((kind, method) in _METHOD or kind == "sphere" for kind, _a, _s, method in plan.groups)
 
 
@@ -32,8 +33,8 @@ class PathWorkspace:
 
     def __init__(self, plan, *, stale_points: bool = True, pass_tol: float = 0.0005, max_passes: int = 8):
         if not kernel_supports(plan):
-            raise WrappingError("the compiled path stage implements OpenSim's methods only "
-                                f"(got {sorted({g[3] for g in plan.groups})}); use the numpy path stage")
+            raise WrappingError(f"the compiled path stage has no wrap method among {sorted({g[3] for g in plan.groups})}; "
+                                "use the numpy path stage")
         self.plan = plan
         self.stale, self.pass_tol, self.max_passes = bool(stale_points), float(pass_tol), int(max_passes)
         groups = plan.groups

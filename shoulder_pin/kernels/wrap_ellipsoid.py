@@ -1,4 +1,4 @@
-"""Compiled ellipsoid wrapping: OpenSim 4.6's planar "hybrid" / "midpoint" path, one segment per call.
+"""Compiled ellipsoid wrapping: OpenSim 4.6's planar "hybrid" / "midpoint" path and the geodesic, one segment per call.
 
 :func:`ellipsoid_wrap` wraps ONE straight segment ``p -> s`` over an ellipsoid centred at the origin
 with semi-axes ``radii`` along the local x, y, z axes (the ellipsoid's frame; points and radii in
@@ -15,7 +15,17 @@ reference :func:`shoulder_pin.wrap_ellipsoid.ellipsoid_core` with ``inside="stra
 module docstring derives them; that reference reproduces OpenSim 4.6's ``WrapEllipsoid::wrapLine``
 (``OpenSim/Simulation/Wrap/WrapEllipsoid.cpp``). This module is a scalar port of the reference
 (same operations in the same order, plain float arithmetic, no numpy temporaries, no allocation),
-tested against it to round-off. The geodesic method and drawing data stay in the reference.
+tested against it to round-off. Drawing data stay in the reference.
+
+``method=GEODESIC`` is the reference's ``"geodesic"``: the hybrid path, then :func:`_geodesic` (Newton
+shooting of the geodesic ODE from the horizon of ``p``: RK4 with 32 steps, at most 15 iterations to a
+residual below 1e-13, the 2x2 Jacobian by forward differences of 1e-7, steps limited to 0.2), kept
+only if it converged and is no longer than the planar path (+1e-12), else the hybrid result. Newton
+usually lands on the reference's geodesic to ~1e-14 m; but on some segments its step-limited start
+wanders for ~10 iterations and converges right at the 15-iteration cap, so the round-off of the
+planar start (or of libm's vs numpy's cos / sin in the shooting) decides whether the geodesic or the
+hybrid result is returned: about 1 in 1300 random shoulder-like segments, none of the model's own
+(there the reference's own choice flips when ``p`` or ``s`` moves by one ulp). ~20-40 us per call.
 
 The hybrid fan (298 closest-point Newton iterations along the chord, most of the cost) runs the
 reference's iteration on all samples in lockstep, in loops over the samples that LLVM vectorises
@@ -34,7 +44,7 @@ duplication algorithm (B. C. Carlson, Numer. Algorithms 10 (1995) 13-26) and the
 ``E(phi + k pi) = E(phi) + 2 k E(m)``.
 
 Every function is ``@numba.njit(cache=True, error_model="numpy")`` (IEEE division: no exception,
-and vectorisable loops). They compile on the first call (about 3.5 s) and are cached beside the
+and vectorisable loops). They compile on the first call (about 4-6 s) and are cached beside the
 module (loading the cache takes ~0.2 s).
 """
 
@@ -48,10 +58,10 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["HYBRID", "MIDPOINT", "ellipe", "ellipeinc", "ellipsoid_wrap"]
+__all__ = ["GEODESIC", "HYBRID", "MIDPOINT", "ellipe", "ellipeinc", "ellipsoid_wrap"]
 
 #: ``method`` argument of :func:`ellipsoid_wrap`
-HYBRID, MIDPOINT = 0, 1
+HYBRID, MIDPOINT, GEODESIC = 0, 1, 2
 
 # OpenSim's WrapAction codes (shoulder_pin.wrapping)
 _NO_WRAP, _INSIDE, _MANDATORY = 0, 1, 3
@@ -63,6 +73,9 @@ _MU_MIN, _MU_MAX, _FAN, _SV_BLEND = 0.7073, 0.9, 300, 0.3
 _FAN_T = np.arange(1, _FAN - 1) / _FAN  # chord fractions of the fan samples (as the reference's)
 _TWO_PI = 2.0 * math.pi
 _SURFACE = 1e-4  # |(x/a)^2 - 1| below which an end point is on the surface (its own tangent point)
+# geodesic shooting (the reference's _geodesic): RK4 steps, Newton iterations, residual tolerance,
+# forward-difference step of the Jacobian, largest Newton step (in psi [rad] and scaled length)
+_GEO_STEPS, _GEO_ITERS, _GEO_TOL, _GEO_EPS, _GEO_MAX_STEP = 32, 15, 1e-13, 1e-7, 0.2
 
 # Carlson's tolerances: (3 r)^(-1/6) for R_F, (r/4)^(-1/6) for R_D, r = 2^-53 (relative error r)
 _RF_Q = (3.0 * 2.0 ** -53) ** (-1.0 / 6.0)
@@ -494,6 +507,138 @@ def _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, th):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _section(a0, a1, a2, n0, n1, n2, h):
+    """Ellipse cut from the ellipsoid by the plane ``n . x = h`` (unit ``n``; the reference's ``_section``).
+
+    Returns centre ``C``, minor/major radii ``A <= B`` and unit axes ``E1``, ``E2 = n x E1``.
+    """
+    an0, an1, an2 = abs(n0), abs(n1), abs(n2)
+    j, amin = 0, an0
+    if an1 < amin:
+        j, amin = 1, an1
+    if an2 < amin:
+        j = 2
+    nj = n0 if j == 0 else (n1 if j == 1 else n2)
+    r0 = (1.0 if j == 0 else 0.0) - nj * n0
+    r1 = (1.0 if j == 1 else 0.0) - nj * n1
+    r2 = (1.0 if j == 2 else 0.0) - nj * n2
+    u0, u1, u2 = _unit(r0, r1, r2)
+    v0, v1, v2 = _cross(n0, n1, n2, u0, u1, u2)
+    dv0, dv1, dv2 = 1.0 / (a0 * a0), 1.0 / (a1 * a1), 1.0 / (a2 * a2)
+    x00, x01, x02 = h * n0, h * n1, h * n2
+    m11 = _dot(u0 * dv0, u1 * dv1, u2 * dv2, u0, u1, u2)
+    m12 = _dot(u0 * dv0, u1 * dv1, u2 * dv2, v0, v1, v2)
+    m22 = _dot(v0 * dv0, v1 * dv1, v2 * dv2, v0, v1, v2)
+    b1 = _dot(u0 * dv0, u1 * dv1, u2 * dv2, x00, x01, x02)
+    b2 = _dot(v0 * dv0, v1 * dv1, v2 * dv2, x00, x01, x02)
+    cc = _dot(x00 * dv0, x01 * dv1, x02 * dv2, x00, x01, x02)
+    det = m11 * m22 - m12 * m12
+    z1 = -(m22 * b1 - m12 * b2) / det
+    z2 = -(m11 * b2 - m12 * b1) / det
+    kk = max(1.0 - cc - (b1 * z1 + b2 * z2), 1e-300)
+    half = 0.5 * (m11 + m22)
+    rad = math.hypot(0.5 * (m11 - m22), m12)
+    phi = 0.5 * math.atan2(2.0 * m12, m11 - m22)
+    cp, sp = math.cos(phi), math.sin(phi)
+    E10, E11, E12 = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2
+    C0, C1, C2 = x00 + z1 * u0 + z2 * v0, x01 + z1 * u1 + z2 * v1, x02 + z1 * u2 + z2 * v2
+    A = math.sqrt(kk / (half + rad))
+    B = math.sqrt(kk / (half - rad))
+    E20, E21, E22 = _cross(n0, n1, n2, E10, E11, E12)
+    return C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22
+
+
+# --------------------------------------------------------------------------------------- geodesic
+@numba.njit(cache=True, error_model="numpy")
+def _acc(x0, x1, x2, v0, v1, v2, dv0, dv1, dv2):
+    """Geodesic acceleration ``-(v^T D v) / |D x|^2 D x`` (``D = diag(dv)``, the reference's ``acc``)."""
+    g0, g1, g2 = x0 * dv0, x1 * dv1, x2 * dv2
+    r = -(_dot(v0 * dv0, v1 * dv1, v2 * dv2, v0, v1, v2) / _dot(g0, g1, g2, g0, g1, g2))
+    return r * g0, r * g1, r * g2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _shoot(X10, X11, X12, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, dv0, dv1, dv2, psi, ell):
+    """RK4 (``_GEO_STEPS`` steps) of the geodesic from horizon angle ``psi`` along ``unit(x - X1)`` for
+    length ``ell`` (the reference's ``_shoot``, same operations). Returns start ``x0``, end ``x``, end ``v``."""
+    y0, y1, y2 = _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, psi)
+    x0, x1, x2 = y0, y1, y2
+    v0, v1, v2 = _unit(x0 - X10, x1 - X11, x2 - X12)
+    h = ell / _GEO_STEPS
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for _ in range(_GEO_STEPS):
+        # k1x = v; k2x = v + h/2 k1v (also the velocity argument of k2v), and so on
+        a0, a1, a2 = _acc(x0, x1, x2, v0, v1, v2, dv0, dv1, dv2)
+        b0, b1, b2 = v0 + hh * a0, v1 + hh * a1, v2 + hh * a2
+        c0, c1, c2 = _acc(x0 + hh * v0, x1 + hh * v1, x2 + hh * v2, b0, b1, b2, dv0, dv1, dv2)
+        d0, d1, d2 = v0 + hh * c0, v1 + hh * c1, v2 + hh * c2
+        e0, e1, e2 = _acc(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, d0, d1, d2, dv0, dv1, dv2)
+        f0, f1, f2 = v0 + h * e0, v1 + h * e1, v2 + h * e2
+        g0, g1, g2 = _acc(x0 + h * d0, x1 + h * d1, x2 + h * d2, f0, f1, f2, dv0, dv1, dv2)
+        x0 = x0 + h6 * (((v0 + 2 * b0) + 2 * d0) + f0)
+        x1 = x1 + h6 * (((v1 + 2 * b1) + 2 * d1) + f1)
+        x2 = x2 + h6 * (((v2 + 2 * b2) + 2 * d2) + f2)
+        v0 = v0 + h6 * (((a0 + 2 * c0) + 2 * e0) + g0)
+        v1 = v1 + h6 * (((a1 + 2 * c1) + 2 * e1) + g1)
+        v2 = v2 + h6 * (((a2 + 2 * c2) + 2 * e2) + g2)
+    return y0, y1, y2, x0, x1, x2, v0, v1, v2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _residual(sq0, sq1, sq2, X20, X21, X22, x0, x1, x2, v0, v1, v2):
+    """The reference's ``_residual``: ``X2`` on the end's tangent plane, end velocity towards ``X2``
+    (``sq = a^2``)."""
+    g0, g1, g2 = x0 / sq0, x1 / sq1, x2 / sq2
+    w0, w1, w2 = _unit(X20 - x0, X21 - x1, X22 - x2)
+    k0, k1, k2 = _cross(v0, v1, v2, w0, w1, w2)
+    u0, u1, u2 = _unit(g0, g1, g2)
+    return _dot(X20, X21, X22, g0, g1, g2) - 1.0, _dot(k0, k1, k2, u0, u1, u2)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _geodesic(a0, a1, a2, X10, X11, X12, X20, X21, X22, t10, t11, t12, arc):
+    """The reference's ``_geodesic`` (scaled coordinates): Newton shooting from the planar ``t1`` and
+    ``arc``. Returns ``ok``, ``t1``, ``t2``, arc."""
+    sq0, sq1, sq2 = a0 * a0, a1 * a1, a2 * a2
+    dv0, dv1, dv2 = 1.0 / sq0, 1.0 / sq1, 1.0 / sq2
+    g0, g1, g2 = X10 / sq0, X11 / sq1, X12 / sq2
+    gn = _norm(g0, g1, g2)
+    # the horizon of X1: the ellipse X1^T D x = 1
+    C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22 = _section(a0, a1, a2, g0 / gn, g1 / gn, g2 / gn, 1.0 / gn)
+    xi = _dot(t10 - C0, t11 - C1, t12 - C2, E10, E11, E12) / A
+    eta = _dot(t10 - C0, t11 - C1, t12 - C2, E20, E21, E22) / B
+    psi = math.atan2(eta, xi)
+    ell = arc
+    eps = _GEO_EPS
+    ok = False
+    for _ in range(_GEO_ITERS):
+        r = _shoot(X10, X11, X12, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, dv0, dv1, dv2, psi, ell)
+        F0, F1 = _residual(sq0, sq1, sq2, X20, X21, X22, r[3], r[4], r[5], r[6], r[7], r[8])
+        ok = abs(F0) < _GEO_TOL and abs(F1) < _GEO_TOL  # max(|F|) < tol, NaN is not ok
+        if ok:
+            break
+        r = _shoot(X10, X11, X12, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, dv0, dv1, dv2, psi + eps, ell)
+        P0, P1 = _residual(sq0, sq1, sq2, X20, X21, X22, r[3], r[4], r[5], r[6], r[7], r[8])
+        r = _shoot(X10, X11, X12, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, dv0, dv1, dv2, psi, ell + eps)
+        L0, L1 = _residual(sq0, sq1, sq2, X20, X21, X22, r[3], r[4], r[5], r[6], r[7], r[8])
+        J00, J01 = (P0 - F0) / eps, (L0 - F0) / eps
+        J10, J11 = (P1 - F1) / eps, (L1 - F1) / eps
+        det = J00 * J11 - J01 * J10
+        if not abs(det) > 1e-300:
+            det = 1e-300
+        dpsi = -(J11 * F0 - J01 * F1) / det
+        dell = -(-J10 * F0 + J00 * F1) / det
+        m0, m1 = abs(dpsi), abs(dell)
+        lim = (m0 if m0 >= m1 or math.isnan(m0) else m1) / _GEO_MAX_STEP  # np.maximum: NaN wins
+        scale = 1.0 / lim if lim > 1.0 else 1.0
+        psi, ell = psi + scale * dpsi, ell + scale * dell
+    r = _shoot(X10, X11, X12, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, dv0, dv1, dv2, psi, ell)
+    ok = ok and math.isfinite(r[3]) and math.isfinite(r[4]) and math.isfinite(r[5]) and ell >= 0.0
+    return ok, r[0], r[1], r[2], r[3], r[4], r[5], ell
+
+
+@numba.njit(cache=True, error_model="numpy")
 def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
     """Wrap the segment ``p -> s`` over the ellipsoid ``radii`` (its frame, metres); see the module doc.
 
@@ -501,7 +646,8 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
         p, s: ``(3,)`` float64 end points of the segment [m].
         radii: ``(3,)`` float64 semi-axes along local x, y, z [m].
         axis, sign: int quadrant as returned by ``shoulder_pin.wrapping._parse_quadrant`` (sign 0 = all).
-        method: :data:`HYBRID` or :data:`MIDPOINT`.
+        method: :data:`HYBRID`, :data:`MIDPOINT` or :data:`GEODESIC` (the hybrid path refined to a
+            geodesic by Newton shooting; the hybrid result where that fails or is longer).
         out: ``(7,)`` float64, written: ``t1`` (0:3), ``t2`` (3:6), arc length [m] (6); ``p``, ``s``,
             0 when the segment does not wrap.
 
@@ -544,7 +690,9 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
         return _NO_WRAP
     R10, R11, R12 = X20 + l1 * D0, X21 + l1 * D1, X22 + l1 * D2
     R20, R21, R22 = X20 + l2 * D0, X21 + l2 * D1, X22 + l2 * D2
-    c0, c1, c2, fw = _c1(method, a0, a1, a2, R10, R11, R12, R20, R21, R22, D0, D1, D2)
+    # the geodesic starts from the hybrid solution (as the reference's)
+    c0, c1, c2, fw = _c1(MIDPOINT if method == MIDPOINT else HYBRID, a0, a1, a2, R10, R11, R12, R20, R21, R22,
+                         D0, D1, D2)
     # quadrant: mirror a c1 on the wrong side; pull a fan's c1 towards the quadrant plane
     if sign != 0:
         ca = c0 if axis == 0 else (c1 if axis == 1 else c2)
@@ -573,39 +721,7 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
     n0, n1, n2 = _unit(n0, n1, n2)
     h = _dot(n0, n1, n2, c0, c1, c2)
     # section ellipse of the plane n . x = h: centre C, radii A <= B, axes E1, E2 = n x E1
-    an0, an1, an2 = abs(n0), abs(n1), abs(n2)
-    j, amin = 0, an0
-    if an1 < amin:
-        j, amin = 1, an1
-    if an2 < amin:
-        j = 2
-    nj = n0 if j == 0 else (n1 if j == 1 else n2)
-    r0 = (1.0 if j == 0 else 0.0) - nj * n0
-    r1 = (1.0 if j == 1 else 0.0) - nj * n1
-    r2 = (1.0 if j == 2 else 0.0) - nj * n2
-    u0, u1, u2 = _unit(r0, r1, r2)
-    v0, v1, v2 = _cross(n0, n1, n2, u0, u1, u2)
-    dv0, dv1, dv2 = 1.0 / (a0 * a0), 1.0 / (a1 * a1), 1.0 / (a2 * a2)
-    x00, x01, x02 = h * n0, h * n1, h * n2
-    m11 = _dot(u0 * dv0, u1 * dv1, u2 * dv2, u0, u1, u2)
-    m12 = _dot(u0 * dv0, u1 * dv1, u2 * dv2, v0, v1, v2)
-    m22 = _dot(v0 * dv0, v1 * dv1, v2 * dv2, v0, v1, v2)
-    b1 = _dot(u0 * dv0, u1 * dv1, u2 * dv2, x00, x01, x02)
-    b2 = _dot(v0 * dv0, v1 * dv1, v2 * dv2, x00, x01, x02)
-    cc = _dot(x00 * dv0, x01 * dv1, x02 * dv2, x00, x01, x02)
-    det = m11 * m22 - m12 * m12
-    z1 = -(m22 * b1 - m12 * b2) / det
-    z2 = -(m11 * b2 - m12 * b1) / det
-    kk = max(1.0 - cc - (b1 * z1 + b2 * z2), 1e-300)
-    half = 0.5 * (m11 + m22)
-    rad = math.hypot(0.5 * (m11 - m22), m12)
-    phi = 0.5 * math.atan2(2.0 * m12, m11 - m22)
-    cp, sp = math.cos(phi), math.sin(phi)
-    E10, E11, E12 = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2
-    C0, C1, C2 = x00 + z1 * u0 + z2 * v0, x01 + z1 * u1 + z2 * v1, x02 + z1 * u2 + z2 * v2
-    A = math.sqrt(kk / (half + rad))
-    B = math.sqrt(kk / (half - rad))
-    E20, E21, E22 = _cross(n0, n1, n2, E10, E11, E12)
+    C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22 = _section(a0, a1, a2, n0, n1, n2, h)
     # side of line X1 X2 (in the plane) that holds c1; tangent angles theta = alpha +- acos(1/rho)
     w0, w1, w2 = X20 - X10, X21 - X11, X22 - X12
     k0, k1, k2 = _cross(w0, w1, w2, c0 - X10, c1 - X11, c2 - X12)
@@ -645,12 +761,21 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
         T0, T1, T2 = X10, X11, X12
     else:
         T0, T1, T2 = _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, th1)
-    out[0], out[1], out[2] = T0 / fac, T1 / fac, T2 / fac
     if on2:
-        T0, T1, T2 = X20, X21, X22
+        V0, V1, V2 = X20, X21, X22
     else:
-        T0, T1, T2 = _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, th2)
-    out[3], out[4], out[5] = T0 / fac, T1 / fac, T2 / fac
+        V0, V1, V2 = _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, th2)
     ab = A / B
-    out[6] = _arc(B, 1.0 - ab * ab, start, span) / fac
+    arc = _arc(B, 1.0 - ab * ab, start, span)
+    if method == GEODESIC:
+        ok, G0, G1, G2, H0, H1, H2, garc = _geodesic(a0, a1, a2, X10, X11, X12, X20, X21, X22, T0, T1, T2, arc)
+        # keep only a geodesic no longer than the planar path (Newton can land on a saddle)
+        if ok:
+            span_g = (_norm(X10 - G0, X11 - G1, X12 - G2) + garc) + _norm(H0 - X20, H1 - X21, H2 - X22)
+            span_p = (_norm(X10 - T0, X11 - T1, X12 - T2) + arc) + _norm(V0 - X20, V1 - X21, V2 - X22)
+            if span_g <= span_p + 1e-12:
+                T0, T1, T2, V0, V1, V2, arc = G0, G1, G2, H0, H1, H2, garc
+    out[0], out[1], out[2] = T0 / fac, T1 / fac, T2 / fac
+    out[3], out[4], out[5] = V0 / fac, V1 / fac, V2 / fac
+    out[6] = arc / fac
     return _MANDATORY
