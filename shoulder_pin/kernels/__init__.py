@@ -1,10 +1,13 @@
 """Compiled (numba) kernels of the hot path: wrapping, path assembly, moment arms, Hill capacity, the QP fill.
 
 The numpy modules (:mod:`shoulder_pin.wrapping`, :mod:`shoulder_pin.wrap_ellipsoid`,
-:mod:`shoulder_pin.paths`, :mod:`shoulder_pin.moment_arms`, :mod:`shoulder_pin.hill`,
-:func:`shoulder_pin.statics.build_problem`) stay the readable reference and hold what runs off the hot
-path (geodesic wraps, drawing, the equilibrium passive mode, LP criteria); the kernels compute the same
-numbers point by point without numpy temporaries and are tested against the reference to round-off.
+:mod:`shoulder_pin.paths`, :mod:`shoulder_pin.hill`, :func:`shoulder_pin.statics.build_problem`) stay the
+readable reference and hold what runs off the hot path (drawing, the equilibrium passive mode, LP
+criteria); the kernels compute the same numbers point by point without numpy temporaries (both path
+modes, "opensim" and "shortest") and are tested against the reference to round-off. Modules: wrapping
+(``wrap_sphere_cylinder``, ``wrap_ellipsoid``), ``paths`` (OpenSim's wrap loop), ``arms`` (moment arms,
+capacity, generalized forces), ``gh`` (the source's GH coordinates), ``kinematics`` (joint and frame
+placements), ``statics`` (contacts and the QP fill), ``workspace`` (plan arrays and buffers).
 
 Every kernel is ``@njit(cache=True)``: the first call on a machine compiles them (about 10 s in all)
 and caches the machine code in ``__pycache__`` beside the modules; later processes load it in
