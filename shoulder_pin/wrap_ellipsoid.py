@@ -57,8 +57,6 @@ planar path (about 1 % of shoulder-like segments on the Thorax ellipsoid) keep t
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.special import ellipeinc
 
@@ -93,9 +91,8 @@ def _dot(a, b):
 # --------------------------------------------------------------------------- closest points (Eberly)
 # Eberly's Newton iteration on t (the closest point is a^2 u / (t + a^2) per axis), as OpenSim runs
 # it: at most 64 steps, stop when |f(t)| < 1e-9 or the step is not finite. Only rows still iterating
-# are computed (compacted arrays); up to _SCALAR_ROWS rows are iterated in plain Python floats, which
-# is faster there and gives the same IEEE results (same operations in the same order).
-_SCALAR_ROWS = 8
+# are computed (compacted arrays). The one-point-at-a-time form is the compiled kernel's
+# (shoulder_pin.kernels.wrap_ellipsoid), tested against this.
 _NEWTON_STEPS = 64
 
 
@@ -103,25 +100,6 @@ def _newton_2d(a2, b2, a2u2, b2v2, t):
     """Eberly's 2-D iteration; returns the ``t`` at which the last accepted ``f`` was evaluated."""
     t = np.array(t, dtype=float)
     used = t.copy()
-    if len(t) <= _SCALAR_ROWS:
-        for k, (A2, B2, AU, BV, tt) in enumerate(zip(a2.tolist(), b2.tolist(), a2u2.tolist(), b2v2.tolist(),
-                                                     t.tolist())):
-            u_ = tt
-            for _ in range(_NEWTON_STEPS):
-                u_ = tt
-                P, Q = tt + A2, tt + B2
-                f = P * P * Q * Q - AU * Q * Q - BV * P * P
-                if not abs(f) >= 1e-9:
-                    break
-                den = 2.0 * (P * Q * (P + Q) - AU * Q - BV * P)
-                if den == 0.0:
-                    break
-                step = f / den
-                if not math.isfinite(step):
-                    break
-                tt = tt - step
-            used[k] = u_
-        return used
     idx = np.arange(len(t))
     A2, B2, AU, BV, tt = a2, b2, a2u2, b2v2, t
     for _ in range(_NEWTON_STEPS):
@@ -143,26 +121,6 @@ def _newton_3d(a2, c, t):
     """Eberly's 3-D iteration (``(m, 3)`` ``a^2`` and ``a^2 u^2``); returns the ``t`` of the last ``f``."""
     t = np.array(t, dtype=float)
     used = t.copy()
-    if len(t) <= _SCALAR_ROWS:
-        for k, ((A0, A1, A2), (c0, c1, c2), tt) in enumerate(zip(a2.tolist(), c.tolist(), t.tolist())):
-            u_ = tt
-            for _ in range(_NEWTON_STEPS):
-                u_ = tt
-                P, Q, R = tt + A0, tt + A1, tt + A2
-                PQ, QR, PR = P * Q, Q * R, P * R
-                PQR = PQ * R
-                f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
-                if not abs(f) >= 1e-9:
-                    break
-                fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
-                if fp == 0.0:
-                    break
-                step = f / fp
-                if not math.isfinite(step):
-                    break
-                tt = tt - step
-            used[k] = u_
-        return used
     idx = np.arange(len(t))
     A0, A1, A2 = (np.ascontiguousarray(x) for x in a2.T)
     C0, C1, C2 = (np.ascontiguousarray(x) for x in c.T)
@@ -185,59 +143,9 @@ def _newton_3d(a2, c, t):
     return used
 
 
-def _closest_2d_scalar(A: float, B: float, U: float, V: float) -> tuple[float, float]:
-    """One point of :func:`_closest_2d` in Python floats (same operations, same results)."""
-    nx, ny = abs(U) <= _ROUNDOFF, abs(V) <= _ROUNDOFF
-    if nx and ny:
-        if A < B:
-            return (-A if U < 0 else A), V
-        return U, (-B if V < 0 else B)
-    if nx:
-        if A >= B or abs(V) >= B - A * A / B:
-            return U, (B if V >= 0 else -B)
-        yx = B * B * V / (B * B - A * A)
-        q = yx / B
-        return A * math.sqrt(abs(1 - q * q)), yx
-    if ny:
-        if B >= A or abs(U) >= A - B * B / A:
-            return (A if U >= 0 else -A), V
-        xy = A * A * U / (A * A - B * B)
-        q = xy / A
-        return xy, B * math.sqrt(abs(1 - q * q))
-    a2, b2 = A * A, B * B
-    qu, qv = U / A, V / B
-    t = 0.0 if qu * qu + qv * qv < 1.0 else max(A, B) * float(np.hypot(U, V))
-    t = float(_newton_2d(np.array([a2]), np.array([b2]), np.array([a2 * U * U]), np.array([b2 * V * V]),
-                         np.array([t]))[0])
-    return a2 * U / (t + a2), b2 * V / (t + b2)
-
-
-def _closest_3d_scalar(a0: float, a1: float, a2: float, u0: float, u1: float, u2: float) -> list[float]:
-    """One point of :func:`_closest_3d` in Python floats (same operations, same results)."""
-    special, best = -1, math.inf
-    for i, (ui, si) in enumerate(((u0, a1 + a2), (u1, a0 + a2), (u2, a0 + a1))):
-        if abs(ui) <= _ROUNDOFF and si < best:
-            special, best = i, si
-    a, u = (a0, a1, a2), [u0, u1, u2]
-    if special >= 0:
-        i1, i2 = int(_NEXT[0][special]), int(_NEXT[1][special])
-        u[i1], u[i2] = _closest_2d_scalar(a[i1], a[i2], u[i1], u[i2])
-        return u
-    s0, s1, s2 = a0 * a0, a1 * a1, a2 * a2
-    q0, q1, q2 = u0 / a0, u1 / a1, u2 / a2
-    inside = float(_dot(np.array([q0, q1, q2]), np.array([q0, q1, q2]))) < 1.0
-    t = 0.0 if inside else max(a0, a1, a2) * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    t = float(_newton_3d(np.array([[s0, s1, s2]]), np.array([[s0 * u0 * u0, s1 * u1 * u1, s2 * u2 * u2]]),
-                         np.array([t]))[0])
-    return [s0 * u0 / (t + s0), s1 * u1 / (t + s1), s2 * u2 / (t + s2)]
-
-
 def _closest_2d(A, B, U, V):
     """``WrapEllipsoid::closestPointToEllipse``: closest point on (x/A)^2+(y/B)^2=1 to (U, V)."""
     A, B, U, V = np.broadcast_arrays(*(np.asarray(z, float) for z in (A, B, U, V)))
-    if A.ndim == 1 and len(A) <= _SCALAR_ROWS:
-        xy = [_closest_2d_scalar(*row) for row in zip(A.tolist(), B.tolist(), U.tolist(), V.tolist())]
-        return np.array([r[0] for r in xy], dtype=float), np.array([r[1] for r in xy], dtype=float)
     x, y = np.array(U, copy=True), np.array(V, copy=True)
     nx, ny = np.abs(U) <= _ROUNDOFF, np.abs(V) <= _ROUNDOFF
     both = nx & ny
@@ -288,9 +196,6 @@ def _closest_3d(a, U):
     """
     U = np.asarray(U, float)
     a = np.broadcast_to(a, U.shape)
-    if len(U) <= _SCALAR_ROWS:
-        return np.array([_closest_3d_scalar(*ai, *ui) for ai, ui in zip(a.tolist(), U.tolist())],
-                        dtype=float).reshape(U.shape)
     out = U.copy()
     near = np.abs(U) <= _ROUNDOFF
     gen = np.ones(len(U), bool)
