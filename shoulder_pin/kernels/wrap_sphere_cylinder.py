@@ -307,6 +307,31 @@ def _off_tangent(ca, cb):
 
 
 @_jit
+def _slid_height(z, x0, x1, x2, o0, o1, q0, q1, w0, w1, w2):
+    """One tangent point's step of the iteration (OpenSim's ``_adjust_tangent_point``): its height ``z``
+    after the 0.1 deg test, and whether it moved.
+
+    ``x``: the path's end point; ``(o0, o1)``: the tangent point's horizontal offset from it; ``(q0, q1)``:
+    the tangent point's horizontal position; ``w``: the neighbouring spiral point. If the angles of
+    ``x → t`` and ``t → w`` with the axis differ by more than 0.1 deg, ``t`` slides 1.5 times the way to
+    the point of its axis-parallel line closest to the line ``x w``.
+    """
+    d2 = z - x2
+    nn = math.sqrt(o0 * o0 + o1 * o1 + d2 * d2)
+    ca = d2 / nn if nn > 0.0 else 0.0
+    f0, f1, f2 = w0 - q0, w1 - q1, w2 - z
+    nn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    cb = f2 / nn if nn > 0.0 else 0.0
+    if _off_tangent(ca, cb):
+        g0, g1 = w0 - x0, w1 - x1
+        gg = g0 * g0 + g1 * g1
+        if gg > 0.0:
+            u = (o0 * g0 + o1 * g1) / gg
+            return z + 1.5 * (x2 + u * (w2 - x2) - z), True
+    return z, False
+
+
+@_jit
 def _iterate(p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk):
     """``wrapping._iterate_tangency`` for one segment (a literal port): the iterated ``z1``, ``z2``.
 
@@ -325,38 +350,13 @@ def _iterate(p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk):
         ang = sw * t
         c, sn = math.cos(ang), math.sin(ang)
         w0, w1, w2 = c * a0 - sn * a1, sn * a0 + c * a1, za + t * axial
-        d2 = za - p2
-        nn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        ca = d2 / nn if nn > 0.0 else 0.0
-        f0, f1, f2 = w0 - a0, w1 - a1, w2 - za
-        nn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-        cb = f2 / nn if nn > 0.0 else 0.0
-        moved = False
-        za_new = za
-        if _off_tangent(ca, cb):
-            g0, g1 = w0 - p0, w1 - p1
-            gg = g0 * g0 + g1 * g1
-            if gg > 0.0:
-                u = (d0 * g0 + d1 * g1) / gg
-                za_new = za + 1.5 * (p2 + u * (w2 - p2) - za)
-                moved = True
+        za_new, moved1 = _slid_height(za, p0, p1, p2, d0, d1, a0, a1, w0, w1, w2)
         # t2 against the spiral point at 1 - t (from the moved t1 and the old axial distance)
         ang = sw * (1.0 - t)
         c, sn = math.cos(ang), math.sin(ang)
         w0, w1, w2 = c * a0 - sn * a1, sn * a0 + c * a1, za_new + (1.0 - t) * axial
-        d2 = zb - s2
-        nn = math.sqrt(e0 * e0 + e1 * e1 + d2 * d2)
-        ca = d2 / nn if nn > 0.0 else 0.0
-        f0, f1, f2 = w0 - b0, w1 - b1, w2 - zb
-        nn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-        cb = f2 / nn if nn > 0.0 else 0.0
-        if _off_tangent(ca, cb):
-            g0, g1 = w0 - s0, w1 - s1
-            gg = g0 * g0 + g1 * g1
-            if gg > 0.0:
-                u = (e0 * g0 + e1 * g1) / gg
-                zb = zb + 1.5 * (s2 + u * (w2 - s2) - zb)
-                moved = True
+        zb, moved2 = _slid_height(zb, s0, s1, s2, e0, e1, b0, b1, w0, w1, w2)
+        moved = moved1 or moved2
         za = za_new
         if not moved:
             break
