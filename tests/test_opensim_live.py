@@ -29,20 +29,27 @@ def _tool():
     return module
 
 
-def test_unseen_postures_match_opensim(model):
-    tool = _tool()
-    om, state = tool.load_model(SETH_OSIM)
+def _assembled_postures(model, tool, om, state, n, seed):
+    """For ``n − 1`` new sampled OpenSim coordinate sets: assemble the OpenSim state (left at that
+    posture) and yield our posture from its body rotations, with the thorax's ground pose ``(R_t, p_t)``."""
     default = tool.read_coordinates(om, state)
-    errors, pose_err = [], 0.0
-    for q in tool.sample_postures(default, 12, seed=20261213)[1:]:
+    for q in tool.sample_postures(default, n, seed=seed)[1:]:
         tool.set_coordinates(om, state, q)
         om.assemble(state)
         om.realizePosition(state)
         R_t, p_t = tool.body_pose(om, state, "thorax")
         rot = {b: R_t.T @ tool.body_pose(om, state, b)[0] for b in ("clavicle", "scapula", "humerus")}
         c = tool.read_coordinates(om, state)
-        posture = model.posture_from_rotations(rot["clavicle"], rot["clavicle"].T @ rot["scapula"],
-                                               rot["scapula"].T @ rot["humerus"], c["elbow_flexion"], c["pro_sup"])
+        yield (model.posture_from_rotations(rot["clavicle"], rot["clavicle"].T @ rot["scapula"],
+                                            rot["scapula"].T @ rot["humerus"], c["elbow_flexion"], c["pro_sup"]),
+               R_t, p_t)
+
+
+def test_unseen_postures_match_opensim(model):
+    tool = _tool()
+    om, state = tool.load_model(SETH_OSIM)
+    errors, pose_err = [], 0.0
+    for posture, R_t, p_t in _assembled_postures(model, tool, om, state, 12, seed=20261213):
         for b in ("clavicle", "scapula", "humerus", "hand"):
             R_b, p_b = tool.body_pose(om, state, b)
             pose_err = max(pose_err, float(np.linalg.norm(model.body_pose(posture, b)[:3, 3] - R_t.T @ (p_b - p_t))))
@@ -81,7 +88,6 @@ def test_shoulder_elv_moment_arms_match_opensim(model):
     """
     tool = _tool()
     om, state = tool.load_model(SETH_OSIM)
-    default = tool.read_coordinates(om, state)
     coord = om.getCoordinateSet().get("shoulder_elv")
     exact = ["Coracobrachialis", "TRIlong", "BIC_brevis", "BIC_long", "TeresMinor", "Supraspinatus_P",
              "LatissimusDorsi_S", "LatissimusDorsi_M", "LatissimusDorsi_I"]
@@ -90,15 +96,7 @@ def test_shoulder_elv_moment_arms_match_opensim(model):
     ms = om.getMuscles()
     h = 1e-6
     fd_err, cma_err, ld_gap = 0.0, [], []
-    for q in tool.sample_postures(default, 8, seed=20261214)[1:]:
-        tool.set_coordinates(om, state, q)
-        om.assemble(state)
-        om.realizePosition(state)
-        R_t, _ = tool.body_pose(om, state, "thorax")
-        rot = {b: R_t.T @ tool.body_pose(om, state, b)[0] for b in ("clavicle", "scapula", "humerus")}
-        c = tool.read_coordinates(om, state)
-        posture = model.posture_from_rotations(rot["clavicle"], rot["clavicle"].T @ rot["scapula"],
-                                               rot["scapula"].T @ rot["humerus"], c["elbow_flexion"], c["pro_sup"])
+    for posture, _R_t, _p_t in _assembled_postures(model, tool, om, state, 8, seed=20261214):
         ours = _shoulder_elv_moment_arms(model, posture)
         cma = np.array([ms.get(n).computeMomentArm(state, coord) for n in model.muscle_names])
         v = coord.getValue(state)
