@@ -333,19 +333,8 @@ class ProxQPSolver:
         whose status is not optimal is retried cold when ``retry_cold`` is on, as in :meth:`solve`.
         """
         self._require_data()
-        qp = self._qp
-        if not warm_start or not self._ever_solved:
-            qp.settings.initial_guess = _COLD
-            qp.update()
-        qp.solve()
-        self._solved_since_init = self._ever_solved = True
+        self._run("warm" if warm_start and self._ever_solved else "cold")
         status = _STATUS.get(self._info.status, "error")
-        if warm_start and status != "optimal" and self.options.retry_cold:
-            qp.settings.initial_guess = _COLD
-            qp.update()
-            qp.solve()
-            status = _STATUS.get(self._info.status, "error")
-        qp.settings.initial_guess = _WARM
         np.copyto(x_out, self._x)
         if z_out is not None:
             np.copyto(z_out, self._z)
@@ -364,32 +353,20 @@ class ProxQPSolver:
             The :class:`QPResult`; check ``status`` (no exception for infeasible or max_iter).
         """
         self._require_data()
-        qp = self._qp
         if warm_start is True and not self._ever_solved:
             # nothing to start from yet: ProxSuite's warm mode would read an uninitialised previous
             # result (seen as run-to-run differences of 1e-9 in a warm-started chain)
             warm_start = False
-        if warm_start is not True:
-            if isinstance(warm_start, QPResult):
-                self._start_from(warm_start)
-            elif not warm_start:
-                qp.settings.initial_guess = _COLD
-                qp.update()  # resets results and workspace under the cold mode
-            else:
-                raise SolverError(f"warm_start must be True, False or a QPResult; got {warm_start!r}")
-        t0 = time.perf_counter()
-        qp.solve()
-        self._solved_since_init = True
-        self._ever_solved = True
-        if (warm_start is not False and self.options.retry_cold
-                and _STATUS.get(self._info.status, "error") != "optimal"):
-            qp.settings.initial_guess = _COLD
-            qp.update()
-            qp.solve()
-            qp.settings.initial_guess = _WARM
-        elapsed = time.perf_counter() - t0
-        if warm_start is not True:
-            qp.settings.initial_guess = _WARM  # safe now: the workspace holds a factorization
+        if isinstance(warm_start, QPResult):
+            self._start_from(warm_start)
+            mode = "given"
+        elif warm_start is True:
+            mode = "warm"
+        elif not warm_start:
+            mode = "cold"
+        else:
+            raise SolverError(f"warm_start must be True, False or a QPResult; got {warm_start!r}")
+        elapsed = self._run(mode)
         info = self._info
         x, y, z_all = self._x.copy(), self._y.copy(), self._z.copy()
         x.setflags(write=False)
@@ -411,6 +388,26 @@ class ProxQPSolver:
             objective=info.objValue,
             solver=self.name,
         )
+
+    def _run(self, mode: str) -> float:
+        """ProxSuite's solve from ``mode`` ("warm": the previous result, "cold": its equality-constrained
+        guess, "given": what :meth:`_start_from` wrote), retried once cold when a non-cold start does not
+        end optimal and ``retry_cold`` is on; the warm mode is set again afterwards (safe then: the
+        workspace holds a factorization). Returns the seconds spent in ProxSuite's solves."""
+        qp = self._qp
+        if mode == "cold":
+            qp.settings.initial_guess = _COLD
+            qp.update()  # resets results and workspace under the cold mode
+        t0 = time.perf_counter()
+        qp.solve()
+        self._solved_since_init = self._ever_solved = True
+        if mode != "cold" and self.options.retry_cold and _STATUS.get(self._info.status, "error") != "optimal":
+            qp.settings.initial_guess = _COLD
+            qp.update()
+            qp.solve()
+        elapsed = time.perf_counter() - t0
+        qp.settings.initial_guess = _WARM
+        return elapsed
 
     def _classify_max_iter(self) -> str:
         d = self._require_data()
