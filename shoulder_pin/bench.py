@@ -92,23 +92,32 @@ def _realtime_stages(rt: RealtimeSolver, qs: list[np.ndarray], loads: list) -> d
 
 
 def _walk_resolve_us(model: Model, posture: Any) -> dict[str, float]:
-    """Re-solve after a change of b along a 1° load-orientation sweep (2 kg at the elbow), by the
-    active-set walk (ProxSuite when the active set changes): p50 / p99 / max [µs], fallback share."""
-    from shoulder_pin.olo import load_directions, load_sweep_problem
-    from shoulder_pin.solvers import RhsContinuation
+    """Re-solve after a change of the load along a 1° orientation sweep (2 kg at the elbow), by the
+    sweeps' active-set walk (:mod:`shoulder_pin.solvers.active_set`, ProxSuite where it fails), one
+    orientation per call: p50 / p99 / max [µs], ``fallback_share``, and ``per_point_in_sweep_us`` (the
+    same circle solved in one call, as :func:`shoulder_pin.olo.sweep_many` does)."""
+    from shoulder_pin.olo import (
+        _load_sensitivity,
+        _RhsSweep,
+        load_directions,
+        load_frame,
+    )
 
-    _problem, qp, (_elbow, u, e_ref) = load_sweep_problem(model, posture, StaticsOptions())
-    walk = RhsContinuation(qp, **PROXQP_DEFAULTS)
-    b = np.array(qp.b)
-    g = float(np.linalg.norm(model.gravity))
+    problem = build_problem(model, posture, (), StaticsOptions())
+    elbow, u, e_ref = load_frame(model, posture)
+    db, du = _load_sensitivity(model, posture, problem, elbow)
+    walk = _RhsSweep(problem.qp, db, du)
+    F = 2.0 * float(np.linalg.norm(model.gravity)) * load_directions(u, e_ref, np.arange(0.0, 720.0, 1.0))
     times = []
-    for d in load_directions(u, e_ref, np.arange(0.0, 720.0, 1.0)):  # two turns: the second is timed warm
-        b[-3:] = 2.0 * g * d
+    for k in range(len(F)):  # two turns: the second is timed warm
         t0 = time.perf_counter()
-        walk.solve(b)
+        walk.solve(F[k:k + 1])
         times.append(time.perf_counter() - t0)
     out = percentiles_us(times[360:])
-    out["fallback_share"] = walk.n_fallbacks / walk.n_solves
+    out["fallback_share"] = walk.n_fallbacks / walk.n_points
+    t0 = time.perf_counter()
+    walk.solve(F[:360])
+    out["per_point_in_sweep_us"] = (time.perf_counter() - t0) / 360 * 1e6
     return out
 
 
@@ -127,7 +136,7 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     * ``end_to_end_us`` and ``qp_solve_us``: the real-time tick and its warm QP solve (the previous
       tick's active set, ProxSuite when it changed; ``active_set_share`` of the ticks took the former);
       ``proxsuite_resolve_us``: a warm ProxSuite re-solve after a change of b; ``qp_resolve_walk_us``:
-      :class:`~shoulder_pin.solvers.RhsContinuation` along a load sweep;
+      the sweeps' active-set walk along a load sweep, one orientation per call;
     * ``olo_ms``: :meth:`RealtimeSolver.olo` with a 1° sweep (``olo_5deg_ms`` with 5°), ``olo_sweep_ms``:
       :func:`~shoulder_pin.olo.sweep_many` at 1°, one magnitude;
     * ``olo_study_s``: 61 postures × 12 magnitudes × 360 orientations on all CPUs, measured when

@@ -337,8 +337,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     q = out["proxsuite_resolve_us"]
     print(f"warm ProxSuite re-solve after a change of b: p50 {q['p50']:.1f} µs, p99 {q['p99']:.1f} µs")
     w = out["qp_resolve_walk_us"]
-    print(f"RhsContinuation along a 1° load sweep (ProxSuite on {100 * w['fallback_share']:.0f} % of steps): "
-          f"p50 {w['p50_us']:.1f} µs, p99 {w['p99_us']:.1f} µs")
+    print(f"active-set walk along a 1° load sweep (ProxSuite on {100 * w['fallback_share']:.1f} % of steps): "
+          f"p50 {w['p50_us']:.1f} µs, p99 {w['p99_us']:.1f} µs per call, {w['per_point_in_sweep_us']:.1f} µs "
+          "per orientation inside one sweep")
     for key in ("olo_ms", "olo_5deg_ms"):
         r = out[key]
         print(f"RealtimeSolver.olo at {r['step_deg']:g}° steps: p50 {r['p50']:.2f} ms, max {r['max']:.2f} ms")

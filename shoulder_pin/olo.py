@@ -49,7 +49,6 @@ __all__ = [
     "group_activation",
     "load_directions",
     "load_frame",
-    "load_sweep_problem",
     "olo_cluster",
     "optimal_load_orientation",
     "orientation_sweep",
@@ -236,34 +235,6 @@ class _RhsSweep:
         if ok.any() and qp.n_eq:
             worst = float(np.max(np.abs(X[ok] @ qp.A.T - (qp.b + F[ok] @ self.db.T))))
         return X, status, worst
-
-
-def load_sweep_problem(model: Model, posture: Posture, options: StaticsOptions,
-                       paths: Any = None) -> tuple[Any, QPProblem, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """The unloaded pose's problem, its QP with the elbow force as unknowns fixed by the last three
-    rows of ``b`` (see :func:`_with_load_unknowns`), and the load frame (elbow point, u, e_ref)."""
-    problem = build_problem(model, posture, (), options, paths=paths)
-    elbow, u, e_ref = load_frame(model, posture)
-    db, du = _load_sensitivity(model, posture, problem, elbow)
-    return problem, _with_load_unknowns(problem.qp, db, du), (elbow, u, e_ref)
-
-
-def _with_load_unknowns(qp: QPProblem, db: np.ndarray, du: np.ndarray) -> QPProblem:
-    """The pose's QP with the elbow force ``s`` (3 unknowns, thorax frame [N]) fixed by rows ``s = f``.
-
-    Moment balance ``A x = b0 + db f`` becomes ``A x − db s = b0`` and the cone ``C x ≤ u0 + du f`` becomes
-    ``C x − du s ≤ u0``: along a sweep only the last three entries of ``b`` change. (ProxSuite 0.8's
-    warm-started solves after an update of ``u`` are not reproducible run to run; after ``b`` they are.)
-    """
-    n, k = qp.n, qp.n_eq
-    H = np.zeros((n + 3, n + 3))
-    H[:n, :n] = qp.H
-    A = np.zeros((k + 3, n + 3))
-    A[:k, :n], A[:k, n:] = qp.A, -db
-    A[k:, n:] = np.eye(3)
-    C = np.hstack([qp.C, -du]) if qp.n_in else np.zeros((0, n + 3))
-    return QPProblem.build(H, np.append(qp.g, np.zeros(3)), A=A, b=np.append(qp.b, np.zeros(3)), C=C, l=qp.l, u=qp.u,
-                           lb=np.append(qp.lb, np.full(3, -np.inf)), ub=np.append(qp.ub, np.full(3, np.inf)))
 
 
 def orientation_sweep(model: Model, posture: Posture, mass_kg: float, step_deg: float = 1.0,
