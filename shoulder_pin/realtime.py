@@ -110,6 +110,7 @@ class RealtimeSolver:
         self._solver = ProxQPSolver(pr.n, pr.n_eq, pr.n_in, **dict(PROXQP_DEFAULTS, max_iter=int(max_iter)))
         self._set_up = False
         self._x = np.zeros(pr.n)
+        self._x_proxsuite = np.zeros(pr.n)
         # active-set warm start (solvers.active_set): the previous tick's active set, tried first
         n, n_eq, n_in = pr.n, pr.n_eq, pr.n_in
         self._use_active_set = bool(np.all(pr.H == np.diag(np.diag(pr.H)))) and bool(np.all(np.isneginf(pr.l)))
@@ -168,9 +169,9 @@ class RealtimeSolver:
     def _solve_qp(self) -> tuple[str, int]:
         """The tick's QP: the previous active set if it passes the KKT check, else ProxSuite (see below)."""
         pr = self.problem
-        if self._use_active_set and self._have_active_set:
+        if self._use_active_set:
             np.copyto(self._h, np.diagonal(pr.H))
-            if self._active_set_solve() >= 0:
+            if self._have_active_set and self._active_set_solve() >= 0:
                 self.n_active_set_ticks += 1
                 self.result.qp_method = "active_set"
                 return "optimal", 0
@@ -181,23 +182,30 @@ class RealtimeSolver:
             self._set_up = True
         else:
             solver.update_trusted(pr.H, pr.g, pr.A, pr.b, pr.C, pr.l, pr.u, pr.lb, pr.ub)
-        # ProxSuite, warm then cold: its "optimal" is accepted only once the active set its multipliers
-        # give passes the exact KKT check (a warm start from a point several ticks old was seen to stop at
-        # a cone multiplier of −6e-6, activations 1e-3 off the optimum)
-        iterations = 0
-        for warm in (True, False):
-            status, its = solver.solve_into(self._x, warm_start=warm, z_out=self._z_all)
-            iterations += its
-            if status != "optimal" or not self._use_active_set:
-                continue
-            active_set_from_multipliers(self._z_all[:pr.n_in], self._z_all[pr.n_in:], pr.lb, pr.ub, ACTIVE_SET_TOL,
-                                        self._fixed, self._active)
-            np.copyto(self._h, np.diagonal(pr.H))
-            self._have_active_set = self._active_set_solve() >= 0
-            if self._have_active_set:
-                return status, iterations
+        # ProxSuite's "optimal" is accepted once the active set its multipliers give passes the exact KKT
+        # check; if it does not, once more from a cold start (a warm start from a point several ticks old
+        # was seen to stop at a cone multiplier of −6e-6, activations 1e-3 off the optimum). A warm solve
+        # that does not end optimal was already retried cold inside solve_into.
+        status, iterations = solver.solve_into(self._x, warm_start=True, z_out=self._z_all)
         self._have_active_set = False
+        if status == "optimal" and self._use_active_set and not self._verified():
+            status, its = solver.solve_into(self._x, warm_start=False, z_out=self._z_all)
+            iterations += its
+            if status == "optimal":
+                self._verified()
         return status, iterations
+
+    def _verified(self) -> bool:
+        """Take the active set of ProxSuite's multipliers; True (and ``self._x`` exact) if it passes, else
+        ``self._x`` stays ProxSuite's solution (the failed active-set solve wrote into it)."""
+        pr = self.problem
+        np.copyto(self._x_proxsuite, self._x)
+        active_set_from_multipliers(self._z_all[:pr.n_in], self._z_all[pr.n_in:], pr.lb, pr.ub, ACTIVE_SET_TOL,
+                                    self._fixed, self._active)
+        self._have_active_set = self._active_set_solve() >= 0
+        if not self._have_active_set:
+            np.copyto(self._x, self._x_proxsuite)
+        return self._have_active_set
 
     def _active_set_solve(self) -> int:
         """The KKT system on the current active set, corrected up to ACTIVE_SET_MAX_CHANGES times
