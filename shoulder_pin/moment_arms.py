@@ -35,7 +35,10 @@ def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray
     """All muscles' path points stacked: points (K, 3), ``f = ∂L/∂P`` (K, 3), body (K,), muscle (K,), moving rate (K, 3).
 
     ``f_j = e_{j−1} − e_j`` with ``e`` the unit vectors of the straight segments (0 across arcs and across
-    muscles); a muscle of tension F pulls point j with ``−F f_j``. Computed once per ``paths`` (cached).
+    muscles), plus ``paths.corrections`` (OpenSim ellipsoid wraps, whose length is not an envelope); a
+    muscle of tension F pulls point j with ``−F f_j``. Each correction's reaction on the obstacle's body
+    follows as an extra row at the same place (rows beyond the path points). Computed once per
+    ``paths`` (cached).
     """
     cached = paths.__dict__.get("_point_forces")
     if cached is not None:
@@ -53,6 +56,17 @@ def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray
     f = np.zeros_like(P)
     f[1:] += e
     f[:-1] -= e
+    # exact-gradient corrections (OpenSim ellipsoid wraps): + at the point, − on the obstacle's body
+    corr = np.vstack(paths.corrections) if paths.corrections else np.zeros_like(P)
+    reaction = np.concatenate(paths.correction_bodies) if paths.correction_bodies else np.full(len(P), -1)
+    f += corr
+    extra = reaction >= 0
+    if extra.any():
+        P = np.vstack([P, P[extra]])
+        f = np.vstack([f, -corr[extra]])
+        body = np.concatenate([body, reaction[extra]])
+        owner = np.concatenate([owner, owner[extra]])
+        rate = np.vstack([rate, np.zeros((int(extra.sum()), 3))])
     out = (P, f, body, owner, rate)
     for a in out:
         a.setflags(write=False)

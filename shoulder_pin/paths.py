@@ -242,6 +242,12 @@ class MusclePaths:
         dq_domega_gh: (3, 3) rates of the source's GH coordinates per GH angular velocity (humerus frame).
         points_latest: per muscle, (k, 3) like ``points`` but with the tangent points where the last
             pass put them (the ends of the arcs). Equal to ``points`` for muscles with one wrap object.
+        corrections: per muscle, (k, 3) ``∂L/∂P`` at each point beyond the envelope's unit vectors [m/m]:
+            non-zero at the two ends of an OpenSim ellipsoid wrap (planar "hybrid"/"midpoint" path, one
+            wrap object), whose length is not an envelope; see
+            :mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`.
+        correction_bodies: per muscle, (k,) the body (index into ``BODIES``) that feels ``−corrections``
+            at the same place: the wrap obstacle's (-1 where none).
 
     The per-muscle arrays are read-only views into shared arrays.
     """
@@ -258,6 +264,8 @@ class MusclePaths:
     body_rotations: np.ndarray = field(repr=False)  # (7, 3, 3)
     body_origins: np.ndarray = field(repr=False)  # (7, 3)
     points_latest: tuple[np.ndarray, ...] = field(repr=False, default=())
+    corrections: tuple[np.ndarray, ...] = field(repr=False, default=())
+    correction_bodies: tuple[np.ndarray, ...] = field(repr=False, default=())
 
 
 def _body_frames(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
@@ -611,7 +619,31 @@ def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim") -> Mu
     ws.run(R, t, q_gh[1])
     counts = ws.counts.tolist()
     nodes = np.concatenate([ws.nodes[m, :c] for m, c in enumerate(counts)])
-    return _result(model, plan, nodes, counts, ws.seen, ws.fresh, ws.arc, ws.world_rate, q_gh, dq_dw, R, t)
+    return _result(model, plan, nodes, counts, ws.seen, ws.fresh, ws.arc, ws.world_rate, q_gh, dq_dw, R, t,
+                   ws.corr, ws.corr_body)
+
+
+def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, R: np.ndarray,
+                          t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(corr, corr_body)`` per node for paths computed outside a workspace (the numpy engine): the same
+    compiled :func:`shoulder_pin.kernels.paths.wrap_gradients`, on a workspace of the plan kept with it."""
+    from shoulder_pin.kernels.workspace import PathWorkspace, kernel_supports
+
+    ws = plan.__dict__.get("_gradient_workspace")
+    if ws is None:
+        ws = PathWorkspace(plan) if kernel_supports(plan) else False
+        object.__setattr__(plan, "_gradient_workspace", ws)
+    if ws is False:
+        return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64)
+    grid = np.zeros((len(counts), ws.nodes.shape[1]), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    for m, (s, c) in enumerate(zip(starts.tolist(), counts)):
+        grid[m, :c] = nodes[s:s + c]
+    b = plan.obstacle_body_idx
+    Ro = np.ascontiguousarray(R[b] @ plan.obstacle_rotation)
+    to = np.ascontiguousarray(t[b] + np.einsum("oij,oj->oi", R[b], plan.obstacle_translation))
+    ws.gradients(grid, np.asarray(counts, dtype=np.int64), np.ascontiguousarray(seen), Ro, to)
+    return ws.corr.copy(), ws.corr_body.copy()
 
 
 def _split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -622,8 +654,11 @@ def _split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
 
 def _result(model: Model, plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, fresh: np.ndarray,
             arc: np.ndarray, world_rate: np.ndarray, q_gh: np.ndarray, dq_dw: np.ndarray, R: np.ndarray,
-            t: np.ndarray) -> MusclePaths:
-    """:class:`MusclePaths` from the muscles' final node lists (``nodes``, ``counts``) and node locations."""
+            t: np.ndarray, corr: np.ndarray | None = None, corr_body: np.ndarray | None = None) -> MusclePaths:
+    """:class:`MusclePaths` from the muscles' final node lists (``nodes``, ``counts``) and node locations;
+    ``corr``/``corr_body`` per node (:func:`_gradient_corrections` when not given)."""
+    if corr is None or corr_body is None:
+        corr, corr_body = _gradient_corrections(plan, nodes, counts, seen, R, t)
     n_pts, n_mus = len(plan.point_body), len(counts)
     n_slots = int(plan.slot_offset[-1])
     ends = np.cumsum(counts)
@@ -657,7 +692,8 @@ def _result(model: Model, plan: PathPlan, nodes: np.ndarray, counts: list[int], 
     cuts, seg_cuts = ends[:-1], seg_ends[:-1]
     return MusclePaths(lengths, _split(pos, cuts), _split(plan.node_body[nodes], cuts), _split(arcs, seg_cuts),
                        _split(is_arc, seg_cuts), _split(rate, cuts), tuple(wrapped), q_gh, dq_dw, R, t,
-                       points_latest=_split(pos_latest, cuts))
+                       points_latest=_split(pos_latest, cuts), corrections=_split(corr[nodes], cuts),
+                       correction_bodies=_split(corr_body[nodes], cuts))
 
 
 def muscle_lengths(model: Model, posture: Posture) -> np.ndarray:

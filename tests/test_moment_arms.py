@@ -12,12 +12,18 @@ from shoulder_pin.posture import anatomical_axes
 from shoulder_pin.rhythm import _DSEM
 
 FD_STEP = 1e-6  # [rad]
-#: In the default "opensim" path mode, muscles whose path is straight, sphere-wrapped or moving-point
-#: driven have exact moment arms; those over OpenSim's ellipsoid algorithm or in a two-wrap path are not
-#: shortest paths (OpenSim's own computeMomentArm uses the same envelope formula). In "shortest" mode
-#: every muscle's moment arm equals −dL/dq.
-EXACT_OPENSIM_MODE = ["Coracobrachialis", "TRIlong", "BIC_brevis", "BIC_long", "TeresMinor", "Supraspinatus_P",
-                      "LatissimusDorsi_S", "LatissimusDorsi_M", "LatissimusDorsi_I"]
+#: In the default "opensim" path mode the moment arms equal −dL/dq for every muscle with at most one wrap
+#: object: straight, sphere-wrapped and moving-point paths are envelopes, and OpenSim's planar ellipsoid
+#: wrap gets its exact gradient (shoulder_pin.kernels.wrap_ellipsoid_gradient). The six muscles with two
+#: wrap objects (TeresMajor, Infraspinatus, Subscapularis) keep the envelope formula, which OpenSim's own
+#: computeMomentArm also uses; there the stale tangent points make the length no envelope. In
+#: "shortest" mode every muscle's moment arm equals −dL/dq.
+MULTI_WRAP = ["TeresMajor", "Infraspinatus_I", "Infraspinatus_S", "Subscapularis_S", "Subscapularis_M",
+              "Subscapularis_I"]
+
+
+def _exact_opensim_mode(model):
+    return [n for n in model.muscle_names if n not in MULTI_WRAP]
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +48,7 @@ def _fd_check(model, postures, mode, names):
 
 
 def test_moment_arms_equal_finite_differences_opensim_mode(model, postures):
-    _fd_check(model, postures, "opensim", EXACT_OPENSIM_MODE)
+    _fd_check(model, postures, "opensim", _exact_opensim_mode(model))
 
 
 def test_moment_arms_equal_finite_differences_shortest_mode_all_muscles(model, postures):
@@ -100,7 +106,7 @@ def test_v6_axial_rotation_moment_arms(model, elevation):
 def test_joint_angle_moment_arms_equal_finite_differences(model, postures):
     from shoulder_pin.posture import posture_from_revolute
 
-    idx = [model.muscle_names.index(n) for n in EXACT_OPENSIM_MODE]
+    idx = [model.muscle_names.index(n) for n in _exact_opensim_mode(model)]
     p = postures[1]
     arms = model.moment_arms(p, isb=True)
     q = p.q_revolute

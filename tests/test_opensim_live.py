@@ -11,7 +11,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO, SETH_OSIM
 
 osim = pytest.importorskip("opensim")
@@ -51,7 +50,7 @@ def test_unseen_postures_match_opensim(model):
     errors, pose_err = [], 0.0
     for posture, R_t, p_t in _assembled_postures(model, tool, om, state, 12, seed=20261213):
         for b in ("clavicle", "scapula", "humerus", "hand"):
-            R_b, p_b = tool.body_pose(om, state, b)
+            _R_b, p_b = tool.body_pose(om, state, b)
             pose_err = max(pose_err, float(np.linalg.norm(model.body_pose(posture, b)[:3, 3] - R_t.T @ (p_b - p_t))))
         ours = model.muscle_lengths(posture)
         ms = om.getMuscles()
@@ -80,8 +79,11 @@ def _shoulder_elv_moment_arms(model, posture):
 def test_shoulder_elv_moment_arms_match_opensim(model):
     """Moment arms about shoulder_elv against OpenSim on new assembled states.
 
-    * Against −dL/dq of OpenSim's own lengths (central differences, 1e-6 rad): the muscles whose paths
-      are straight, sphere-wrapped or moving-point (the envelope formula is exact there) within 1e-6 m.
+    * Against −dL/dq of OpenSim's own lengths (central differences, 1e-6 rad): every muscle with at most
+      one wrap object that is not an ellipsoid (straight, sphere-wrapped, moving-point) within 1e-6 m;
+      ellipsoid-wrapped ones, by the exact gradient of :mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`,
+      within 3e-5 m (our lengths differ from OpenSim's by up to ~0.01 mm, and so do their slopes), where
+      OpenSim's own ``computeMomentArm`` (the envelope formula) is more than ten times further off.
     * Against OpenSim's ``computeMomentArm``: equal for most muscles (median ≤ 1e-6 m over all); the
       latissimus dorsi are the exception, because OpenSim's ``computeMomentArm`` differs from −dL/dq of its
       own length for moving path points (by 3–4 mm here: asserted > 1 mm, so a fix in OpenSim shows up).
@@ -89,13 +91,14 @@ def test_shoulder_elv_moment_arms_match_opensim(model):
     tool = _tool()
     om, state = tool.load_model(SETH_OSIM)
     coord = om.getCoordinateSet().get("shoulder_elv")
-    exact = ["Coracobrachialis", "TRIlong", "BIC_brevis", "BIC_long", "TeresMinor", "Supraspinatus_P",
-             "LatissimusDorsi_S", "LatissimusDorsi_M", "LatissimusDorsi_I"]
-    idx = [model.muscle_index(n) for n in exact]
+    on_ellipsoid = [len(m.wraps) == 1 and model.obstacles[m.wraps[0].obstacle].kind == "ellipsoid"
+                    for m in model.muscles]
+    idx = [i for i, m in enumerate(model.muscles) if len(m.wraps) == 0 or (len(m.wraps) == 1 and not on_ellipsoid[i])]
+    ell = np.flatnonzero(on_ellipsoid)
     ld = [model.muscle_index(n) for n in ("LatissimusDorsi_S", "LatissimusDorsi_I")]
     ms = om.getMuscles()
     h = 1e-6
-    fd_err, cma_err, ld_gap = 0.0, [], []
+    fd_err, cma_err, ld_gap, ell_err, ell_cma_gap = 0.0, [], [], 0.0, 0.0
     for posture, _R_t, _p_t in _assembled_postures(model, tool, om, state, 8, seed=20261214):
         ours = _shoulder_elv_moment_arms(model, posture)
         cma = np.array([ms.get(n).computeMomentArm(state, coord) for n in model.muscle_names])
@@ -109,8 +112,16 @@ def test_shoulder_elv_moment_arms_match_opensim(model):
         om.realizePosition(state)
         fd = -(lengths[0] - lengths[1]) / (2 * h)
         fd_err = max(fd_err, float(np.abs(ours[idx] - fd[idx]).max()))
+        ell_err = max(ell_err, float(np.abs(ours[ell] - fd[ell]).max()))
+        ell_cma_gap = max(ell_cma_gap, float(np.abs(cma[ell] - fd[ell]).max()))
         cma_err.append(np.abs(ours - cma))
         ld_gap.append(np.abs(cma[ld] - fd[ld]))
     assert fd_err <= 1e-6, fd_err
+    # ellipsoid wraps: our exact gradient against OpenSim's own -dL/dq; the ~1e-5 m left is the slope of
+    # the ≤ 0.01 mm length differences (test_unseen_postures_match_opensim). OpenSim's computeMomentArm
+    # (the envelope) is off by far more.
+    assert ell_err <= 3e-5, ell_err
+    assert ell_cma_gap > 10 * ell_err, (ell_cma_gap, ell_err)
+    print(f"ellipsoid wraps vs OpenSim -dL/dq: ours {ell_err:.1e} m, computeMomentArm {ell_cma_gap:.1e} m")
     assert np.median(np.concatenate(cma_err)) <= 1e-6
     assert np.min(np.concatenate(ld_gap)) > 1e-3  # OpenSim's computeMomentArm, moving path points

@@ -39,16 +39,35 @@ def _unit_segment(pos, a, b, n_pts, e):
 
 
 @njit(cache=True)
-def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, joint_rotation, joint_centre, joint_child,
-                forearm_axes, dqelv_domega, torque, e_prev, e_next, arms, subtree):
+def _add_point_force(pos, x, body, f0, f1, f2, joint_centre, joint_child, m, torque, subtree):
+    """Add ``f = ∂L/∂x`` at node ``x`` moving with ``body`` to every joint it is distal to."""
+    for J in range(joint_child.shape[0]):
+        if body >= joint_child[J]:
+            r0 = pos[x, 0] - joint_centre[J, 0]
+            r1 = pos[x, 1] - joint_centre[J, 1]
+            r2 = pos[x, 2] - joint_centre[J, 2]
+            torque[J, 0] += r1 * f2 - r2 * f1
+            torque[J, 1] += r2 * f0 - r0 * f2
+            torque[J, 2] += r0 * f1 - r1 * f0
+            if J < 3:
+                subtree[J, 0, m] -= f0
+                subtree[J, 1, m] -= f1
+                subtree[J, 2, m] -= f2
+
+
+@njit(cache=True)
+def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, joint_rotation, joint_centre,
+                joint_child, forearm_axes, dqelv_domega, torque, e_prev, e_next, arms, subtree):
     """Fill ``arms`` (11, m) [m] and ``subtree`` (3, 3, m): per ball joint, the force [N per N of tension]
     a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
 
     ``pos`` (N, 3): node locations (the ``seen`` ones of :func:`shoulder_pin.kernels.paths.assemble_paths`);
     ``joint_rotation`` (5, 3, 3), ``joint_centre`` (5, 3): the spherical model's joint frames (``data.oMi``);
     ``joint_child`` (5,): first body index each joint moves; ``forearm_axes`` (2, 3): elbow and
-    pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``torque`` (5, 3),
-    ``e_prev``, ``e_next`` (3,): scratch.
+    pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``corr`` (N, 3),
+    ``corr_body`` (N,): the exact-gradient corrections of :func:`shoulder_pin.kernels.paths.wrap_gradients`
+    (added to node ``x``'s ``f`` on its body, subtracted on body ``corr_body[x]`` at the same place).
+    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
     """
     n_joints = joint_child.shape[0]
     for m in range(counts.shape[0]):
@@ -67,21 +86,14 @@ def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, joint_rotation
             else:
                 e_next[0] = e_next[1] = e_next[2] = 0.0
             f0, f1, f2 = e_prev[0] - e_next[0], e_prev[1] - e_next[1], e_prev[2] - e_next[2]
-            body = node_body[x]
+            reaction = corr_body[x]
+            if reaction >= 0:
+                f0, f1, f2 = f0 + corr[x, 0], f1 + corr[x, 1], f2 + corr[x, 2]
+                _add_point_force(pos, x, reaction, -corr[x, 0], -corr[x, 1], -corr[x, 2], joint_centre, joint_child,
+                                 m, torque, subtree)
             if x < n_pts:
                 moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
-            for J in range(n_joints):
-                if body >= joint_child[J]:
-                    r0 = pos[x, 0] - joint_centre[J, 0]
-                    r1 = pos[x, 1] - joint_centre[J, 1]
-                    r2 = pos[x, 2] - joint_centre[J, 2]
-                    torque[J, 0] += r1 * f2 - r2 * f1
-                    torque[J, 1] += r2 * f0 - r0 * f2
-                    torque[J, 2] += r0 * f1 - r1 * f0
-                    if J < 3:
-                        subtree[J, 0, m] -= f0
-                        subtree[J, 1, m] -= f1
-                        subtree[J, 2, m] -= f2
+            _add_point_force(pos, x, node_body[x], f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
             e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
         for J in range(n_joints):
             for i in range(3):

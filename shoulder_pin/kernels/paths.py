@@ -18,10 +18,12 @@ import math
 import numpy as np
 from numba import njit
 
-from shoulder_pin.kernels.wrap_ellipsoid import ellipsoid_wrap
+from shoulder_pin.kernels.wrap_ellipsoid import GEODESIC, ellipsoid_wrap
+from shoulder_pin.kernels.wrap_ellipsoid_gradient import ellipsoid_wrap_gradient
 from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
 
-__all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths"]
+__all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths",
+           "wrap_gradients"]
 
 KIND_SPHERE, KIND_CYLINDER, KIND_ELLIPSOID = 0, 1, 2
 #: return values of :func:`assemble_paths`
@@ -68,7 +70,9 @@ def _path_length(nodes, cnt, n_pts, seen, arc):
 
 
 @njit(cache=True)
-def _wrap(kind, method, axis, sign, dims, P, S, out):
+def _wrap(kind, method, axis, sign, dims, P, S, out, gradient, grad):
+    if gradient:
+        return ellipsoid_wrap_gradient(P, S, dims, axis, sign, method, out, grad)
     if kind == KIND_SPHERE:
         return sphere_wrap(P, S, dims[0], axis, sign, out)
     if kind == KIND_CYLINDER:
@@ -82,9 +86,9 @@ def assemble_paths(R, t, q_elv,
                    muscle_point_offset, muscle_points, slot_offset,
                    slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_active, slot_dims,
                    obstacle_body, obstacle_rotation, obstacle_translation,
-                   stale, pass_tol, max_passes,
+                   stale, pass_tol, max_passes, slot_gradient,
                    world_rate, fresh, seen, is_seen, arc, Ro, to, order, results, P, S, out, best_out,
-                   nodes, counts, lengths):
+                   nodes, counts, lengths, grad, slot_grad):
     """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
 
     Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
@@ -92,7 +96,11 @@ def assemble_paths(R, t, q_elv,
     :class:`shoulder_pin.kernels.workspace.PathWorkspace`). Outputs: ``nodes[m, :counts[m]]`` the node
     ids of muscle ``m``'s path, ``seen`` (N, 3) the locations its length is made of, ``fresh`` the last
     computed ones, ``arc`` (G,) arc length per wrap slot, ``world_rate`` (P, 3) ∂point/∂q_elv, and
-    ``lengths`` (m,) [m].
+    ``lengths`` (m,) [m]. Slots flagged in ``slot_gradient`` (a muscle's only wrap object, an ellipsoid
+    by OpenSim's planar method) are wrapped by
+    :func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`, which also gives the
+    exact length gradient: ``slot_grad`` (G, 7) receives it for the chosen segment (``grad`` (7,):
+    scratch; ``slot_grad[g, 6]`` 1.0 where given).
     """
     n_pts = point_body.shape[0]
     n_nodes = fresh.shape[0]
@@ -135,6 +143,8 @@ def assemble_paths(R, t, q_elv,
                 for k in range(3):
                     acc += R[b, i, k] * obstacle_rotation[o, k, j]
                 Ro[o, i, j] = acc
+    for g in range(slot_grad.shape[0]):
+        slot_grad[g, 6] = 0.0
     n_mus = counts.shape[0]
     for m in range(n_mus):
         p0, p1 = muscle_point_offset[m], muscle_point_offset[m + 1]
@@ -168,7 +178,8 @@ def assemble_paths(R, t, q_elv,
                                 + (fresh[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
                         S[i] = ((fresh[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (fresh[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
                                 + (fresh[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
-                    code = _wrap(slot_kind[g], slot_method[g], slot_axis[g], slot_sign[g], slot_dims[g], P, S, out)
+                    code = _wrap(slot_kind[g], slot_method[g], slot_axis[g], slot_sign[g], slot_dims[g], P, S, out,
+                                 slot_gradient[g], grad)
                     if code != _MANDATORY and code != _WRAPPED:
                         continue
                     # tangent points back in the thorax frame
@@ -180,6 +191,9 @@ def assemble_paths(R, t, q_elv,
                         for i in range(6):
                             best_out[i] = best_out[7 + i]
                         best_out[6] = out[6]
+                        if slot_gradient[g]:
+                            for i in range(7):
+                                slot_grad[g, i] = grad[i]
                         break
                     # WRAPPED: OpenSim's calcPathLengthChange with the end points where it first read them
                     A = seen[a] if is_seen[a] else fresh[a]
@@ -233,3 +247,61 @@ def assemble_paths(R, t, q_elv,
 @njit(cache=True)
 def _see_again(x, fresh, seen):
     seen[x, 0], seen[x, 1], seen[x, 2] = fresh[x, 0], fresh[x, 1], fresh[x, 2]
+
+
+@njit(cache=True)
+def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_kind, slot_method, slot_axis, slot_sign,
+                   slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr, corr_body):
+    """Exact length gradients where OpenSim's ellipsoid wrap is not an envelope (thorax frame).
+
+    For every muscle whose one wrap object is an ellipsoid wrapped by the planar "hybrid" or "midpoint"
+    method, the segment's end nodes ``a`` (before the tangent points) and ``b`` (after) get
+    ``corr[x] = dl/dx - e_x``: the exact gradient of the wrapped length
+    (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`) minus the envelope's
+    unit vector from the tangent point, rotated to the thorax frame. ``l`` depends on ``x`` relative to
+    the obstacle, so the node's body feels ``corr[x]`` and the obstacle's body ``-corr[x]`` at the same
+    place; ``corr_body[x]`` is that body (-1 elsewhere). ``nodes``/``counts``/``pos``: the paths of
+    :func:`assemble_paths` (``pos`` = its ``seen``); ``Ro``, ``to``: its obstacle frames. The gradients
+    are those :func:`assemble_paths` left in ``slot_grad``, or, with ``compute`` (paths assembled
+    elsewhere, e.g. by the numpy engine), computed here into it. ``P``, ``S`` (3,), ``out``, ``grad``
+    (7,): scratch. Multi-wrap paths keep the envelope.
+    """
+    for x in range(corr.shape[0]):
+        corr[x, 0] = corr[x, 1] = corr[x, 2] = 0.0
+        corr_body[x] = -1
+    for m in range(counts.shape[0]):
+        g = slot_offset[m]
+        if slot_offset[m + 1] - g != 1 or slot_kind[g] != KIND_ELLIPSOID or slot_method[g] == GEODESIC:
+            continue
+        cnt = counts[m]
+        mn = nodes[m]
+        w1 = n_pts + 2 * g
+        j = -1
+        for k in range(1, cnt - 2):
+            if mn[k] == w1:
+                j = k
+        if j < 0:
+            continue
+        a, b = mn[j - 1], mn[j + 2]
+        ob = slot_obstacle[g]
+        for i in range(3):
+            P[i] = ((pos[a, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                    + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
+            S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                    + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
+        if compute:
+            ellipsoid_wrap_gradient(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g], out, grad)
+            for i in range(7):
+                slot_grad[g, i] = grad[i]
+        if slot_grad[g, 6] != 1.0:
+            continue
+        da = _dist(pos[a, 0], pos[a, 1], pos[a, 2], pos[w1, 0], pos[w1, 1], pos[w1, 2])
+        db = _dist(pos[b, 0], pos[b, 1], pos[b, 2], pos[w1 + 1, 0], pos[w1 + 1, 1], pos[w1 + 1, 2])
+        if not (da > 1e-12 and db > 1e-12):
+            continue
+        for i in range(3):
+            corr[a, i] = (Ro[ob, i, 0] * slot_grad[g, 0] + Ro[ob, i, 1] * slot_grad[g, 1]
+                          + Ro[ob, i, 2] * slot_grad[g, 2] - (pos[a, i] - pos[w1, i]) / da)
+            corr[b, i] = (Ro[ob, i, 0] * slot_grad[g, 3] + Ro[ob, i, 1] * slot_grad[g, 4]
+                          + Ro[ob, i, 2] * slot_grad[g, 5] - (pos[b, i] - pos[w1 + 1, i]) / db)
+        corr_body[a] = corr_body[b] = obstacle_body[ob]

@@ -21,6 +21,7 @@ _KIND = {"sphere": _paths.KIND_SPHERE, "cylinder": _paths.KIND_CYLINDER, "ellips
 _METHOD = {("sphere", "hybrid"): 0, ("cylinder", "opensim"): 0, ("cylinder", "iterated"): 1,
            ("cylinder", "geodesic"): 2, ("ellipsoid", "hybrid"): 0, ("ellipsoid", "midpoint"): 1,
            ("ellipsoid", "geodesic"): 2}
+_ELLIPSOID_GEODESIC = _METHOD[("ellipsoid", "geodesic")]
 
 
 def kernel_supports(plan) -> bool:
@@ -78,6 +79,13 @@ class PathWorkspace:
         self.nodes = np.zeros((n_mus, width), dtype=np.int64)
         self.counts = np.zeros(n_mus, dtype=np.int64)
         self.lengths = np.zeros(n_mus)
+        self.corr, self.corr_body = np.zeros_like(self.fresh), np.full(len(self.fresh), -1, dtype=np.int64)
+        # a muscle's only wrap object, an ellipsoid by OpenSim's planar method: wrapped with its exact gradient
+        single = np.repeat(n_wraps == 1, n_wraps)
+        self.slot_gradient = (single & (self.slot_kind == _paths.KIND_ELLIPSOID)
+                              & (self.slot_method != _ELLIPSOID_GEODESIC)).astype(np.bool_)
+        self.slot_grad = np.zeros((max(n_slots, 1), 7))
+        self._grad, self._out = np.zeros(7), np.zeros(7)
         self.arms = np.zeros((11, n_mus))
         self.subtree = np.zeros((3, 3, n_mus))
         self._torque, self._e0, self._e1 = np.zeros((5, 3)), np.zeros(3), np.zeros(3)
@@ -91,18 +99,31 @@ class PathWorkspace:
             self.muscle_point_offset, self.muscle_points, self.slot_offset,
             self.slot_kind, self.slot_method, self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_active,
             self.slot_dims, self.obstacle_body, self.obstacle_rotation, self.obstacle_translation,
-            self.stale, self.pass_tol, self.max_passes,
+            self.stale, self.pass_tol, self.max_passes, self.slot_gradient,
             self.world_rate, self.fresh, self.seen, self.is_seen, self.arc, self.Ro, self.to, self.order,
-            self.results, self.P, self.S, self.out, self.best, self.nodes, self.counts, self.lengths)
+            self.results, self.P, self.S, self.out, self.best, self.nodes, self.counts, self.lengths,
+            self._grad, self.slot_grad)
         if status != _paths.OK:
             raise WrappingError("muscle path points or lengths are not finite at this posture")
+        self.gradients(self.nodes, self.counts, self.seen, self.Ro, self.to, compute=False)
         return self.lengths
+
+    def gradients(self, nodes: np.ndarray, counts: np.ndarray, pos: np.ndarray, Ro: np.ndarray, to: np.ndarray,
+                  compute: bool = True) -> None:
+        """Fill :attr:`corr` / :attr:`corr_body` (:func:`shoulder_pin.kernels.paths.wrap_gradients`) for
+        paths ``nodes`` (m, width), ``counts`` (m,), node locations ``pos`` (N, 3) and obstacle frames
+        ``Ro`` (O, 3, 3), ``to`` (O, 3) in the thorax frame [m]; ``compute=False``: from the gradients
+        :meth:`run` left (its own paths only)."""
+        _paths.wrap_gradients(nodes, counts, pos, self.n_points, self.slot_offset, self.slot_kind, self.slot_method,
+                              self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body,
+                              Ro, to, self.P, self.S, self._out, self._grad, self.slot_grad, bool(compute),
+                              self.corr, self.corr_body)
 
     def moment_arms(self, joint_rotation: np.ndarray, joint_centre: np.ndarray, joint_child: np.ndarray,
                     forearm_axes: np.ndarray, dqelv_domega: np.ndarray) -> np.ndarray:
         """Moment arms (11, m) [m] of the last :meth:`run` (see :func:`shoulder_pin.kernels.arms.moment_arms`)."""
         _arms.moment_arms(self.nodes, self.counts, self.seen, self.node_body, self.n_points, self.world_rate,
-                          joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
+                          self.corr, self.corr_body, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
                           self._torque, self._e0, self._e1, self.arms, self.subtree)
         return self.arms
 

@@ -366,7 +366,7 @@ def _stack_block(typingctx):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2):
+def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2, T, GT0, GT1, GT2, want_grad):
     """Unit sum of the unit vectors from the 298 chord points ``r + k/300 d`` to their closest points.
 
     The reference's operations per sample, in loops over the samples that the compiler turns into SIMD
@@ -374,7 +374,11 @@ def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2):
     ``t`` and stays stopped, so each gets exactly the reference's iterates), the unit vectors, then
     their sum in the reference's order. Samples with a coordinate within 2e-13 of zero (OpenSim's 2-D
     reduction) are marked with ``t = nan`` and redone one by one; so are samples whose inside test
-    ``sum((u/a)^2) < 1`` is too close to call with reciprocals.
+    ``sum((u/a)^2) < 1`` is too close to call with reciprocals. ``T`` (``_FAN - 2``, the caller's stack
+    block) receives each sample's final Newton ``t`` (nan for those redone); with ``want_grad``,
+    ``GT0..2`` receive ``dt/du`` carried through the same iterates (forward mode, as
+    ``wrap_ellipsoid_gradient._newton_3d_grad``), for the gradient's ``_fan_vjp``. Returns the unit sum
+    and the length of the sum.
     """
     n = _FAN - 2
     s0, s1, s2 = a0 * a0, a1 * a1, a2 * a2
@@ -386,7 +390,6 @@ def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2):
     W0 = numba.carray(_stack_block(), n)
     W1 = numba.carray(_stack_block(), n)
     W2 = numba.carray(_stack_block(), n)
-    T = numba.carray(_stack_block(), n)
     G = numba.carray(_stack_block(), n)  # 1: the sample's iteration goes on
     odd = 0
     for j in range(n):
@@ -402,11 +405,44 @@ def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2):
         special |= abs(qq - 1.0) <= 1e-12
         T[j] = math.nan if special else (0.0 if qq < 1.0 else amax * _norm(u0, u1, u2))
         odd += special
+        if want_grad:
+            nu = _norm(u0, u1, u2)
+            inside = qq < 1.0
+            GT0[j] = 0.0 if inside else amax * u0 / nu
+            GT1[j] = 0.0 if inside else amax * u1 / nu
+            GT2[j] = 0.0 if inside else amax * u2 / nu
     lo, hi = 0, n  # samples outside [lo, hi) have stopped
     for _ in range(_NEWTON_STEPS - 1):  # 63 updates: t ends at the 64th iterate at most
         # views from lo (a loop index from 0 lets numba drop negative-index handling, so it vectorises)
         Tv, C0v, C1v, C2v, Gv = T[lo:hi], W0[lo:hi], W1[lo:hi], W2[lo:hi], G[lo:hi]
-        for j in range(hi - lo):
+        if want_grad:  # the same step, with dt/du carried through it
+            U0v, U1v, U2v = U0[lo:hi], U1[lo:hi], U2[lo:hi]
+            H0v, H1v, H2v = GT0[lo:hi], GT1[lo:hi], GT2[lo:hi]
+            for j in range(hi - lo):
+                t, c0, c1, c2 = Tv[j], C0v[j], C1v[j], C2v[j]
+                P = t + s0
+                Q = t + s1
+                R = t + s2
+                PQ = P * Q
+                QR = Q * R
+                PR = P * R
+                PQR = PQ * R
+                f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
+                fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
+                step = f / fp
+                go = (abs(f) >= _NEWTON_TOL) & (abs(step) < math.inf)
+                S2 = QR + PR + PQ
+                fpp = 2.0 * (S2 * S2 + 2.0 * PQR * (P + Q + R) - c0 * ((Q + R) * (Q + R) + 2.0 * QR)
+                             - c1 * ((P + R) * (P + R) + 2.0 * PR) - c2 * ((P + Q) * (P + Q) + 2.0 * PQ))
+                inv = 1.0 / (fp * fp) if go else 0.0
+                e0, e1, e2 = 2.0 * s0 * U0v[j], 2.0 * s1 * U1v[j], 2.0 * s2 * U2v[j]
+                g0, g1, g2 = H0v[j], H1v[j], H2v[j]
+                H0v[j] = g0 - ((fp * g0 - QR * QR * e0) * fp - f * (fpp * g0 - 2.0 * QR * (Q + R) * e0)) * inv
+                H1v[j] = g1 - ((fp * g1 - PR * PR * e1) * fp - f * (fpp * g1 - 2.0 * PR * (P + R) * e1)) * inv
+                H2v[j] = g2 - ((fp * g2 - PQ * PQ * e2) * fp - f * (fpp * g2 - 2.0 * PQ * (P + Q) * e2)) * inv
+                Tv[j] = t - step if go else t
+                Gv[j] = 1.0 if go else 0.0
+        for j in range(0 if want_grad else hi - lo):
             t, c0, c1, c2 = Tv[j], C0v[j], C1v[j], C2v[j]
             P = t + s0
             Q = t + s1
@@ -448,18 +484,18 @@ def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2):
         v0 += W0[j]
         v1 += W1[j]
         v2 += W2[j]
-    return _unit(v0, v1, v2)
+    g0, g1, g2 = _unit(v0, v1, v2)
+    return g0, g1, g2, _norm(v0, v1, v2)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _c1(method, a0, a1, a2, R10, R11, R12, R20, R21, R22, D0, D1, D2):
-    """Surface point ``c1`` fixing the plane (midpoint / hybrid) and the fan weight (-inf: no fan)."""
-    d0, d1, d2 = R20 - R10, R21 - R11, R22 - R12
-    m0, m1, m2 = R10 + 0.5 * d0, R11 + 0.5 * d1, R12 + 0.5 * d2
-    if method == MIDPOINT:
-        x0, x1, x2 = _closest_3d(a0, a1, a2, m0, m1, m2)
-        return x0, x1, x2, -math.inf
-    # axial ("Frans") point: the chord crosses the central plane normal to the most parallel axis
+def _axial(a0, a1, a2, R10, R11, R12, d0, d1, d2, D0, D1, D2):
+    """The axial ("Frans") point of the hybrid rule and its fan weight inputs.
+
+    The chord ``R1 + tb d`` crosses the central plane normal to the axis ``best`` most parallel to ``D``;
+    ``F`` is OpenSim's 2-D closest point there. ``mub`` is ``|D_best| / |D|``, faded towards
+    :data:`_MU_MIN` when the crossing is near a chord end (``fade < 1``; ``faded`` says whether it was).
+    """
     w0, w1, w2 = _unit(D0, D1, D2)
     w0, w1, w2 = abs(w0), abs(w1), abs(w2)
     best, mub = 0, w0
@@ -482,19 +518,42 @@ def _c1(method, a0, a1, a2, R10, R11, R12, R20, R21, R22, D0, D1, D2):
         fade = (1 - tb) / _SV_BLEND
     else:
         fade = 1.0
-    if mub > _MU_MIN and fade < 1.0:
+    mub_raw = mub
+    faded = mub > _MU_MIN and fade < 1.0
+    if faded:
         mub = _MU_MIN + fade * (mub - _MU_MIN)
+    return f0, f1, f2, tb, best, mub_raw, fade, faded, mub
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _c1(method, a0, a1, a2, R10, R11, R12, R20, R21, R22, D0, D1, D2, T, GT0, GT1, GT2, want_grad):
+    """Surface point ``c1`` fixing the plane (midpoint / hybrid) and the fan weight ``fw`` (-inf: no fan).
+
+    ``T``, ``GT0..2``, ``want_grad``: passed to :func:`_fan_direction`. Also returns the intermediates the exact gradient
+    (:mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`) needs: ``branch`` (0 midpoint, 1 axial point
+    only, 2 fan point only, 3 blend of the two), the axial point ``F`` with its chord parameter ``tb``,
+    axis ``best``, ``mub_raw``, ``fade``, ``faded``, ``mub``; the fan direction ``g`` and the length of
+    the fan's unit-vector sum, the fan point ``H`` and the blend weight ``w`` (0 where unused).
+    """
+    d0, d1, d2 = R20 - R10, R21 - R11, R22 - R12
+    m0, m1, m2 = R10 + 0.5 * d0, R11 + 0.5 * d1, R12 + 0.5 * d2
+    z = 0.0
+    if method == MIDPOINT:
+        x0, x1, x2 = _closest_3d(a0, a1, a2, m0, m1, m2)
+        return x0, x1, x2, -math.inf, 0, z, z, z, z, 0, z, z, False, z, z, z, z, z, z, z, z, z
+    f0, f1, f2, tb, best, mub_raw, fade, faded, mub = _axial(a0, a1, a2, R10, R11, R12, d0, d1, d2, D0, D1, D2)
     if not mub < _MU_MAX:
-        return f0, f1, f2, -math.inf
-    g0, g1, g2 = _fan_direction(a0, a1, a2, R10, R11, R12, d0, d1, d2)
+        return f0, f1, f2, -math.inf, 1, f0, f1, f2, tb, best, mub_raw, fade, faded, mub, z, z, z, z, z, z, z, z
+    g0, g1, g2, nv = _fan_direction(a0, a1, a2, R10, R11, R12, d0, d1, d2, T, GT0, GT1, GT2, want_grad)
     h0, h1, h2 = _closest_3d(a0, a1, a2, m0 + g0, m1 + g1, m2 + g2)
     if mub <= _MU_MIN:
-        return h0, h1, h2, 1.0
+        return (h0, h1, h2, 1.0, 2, f0, f1, f2, tb, best, mub_raw, fade, faded, mub, g0, g1, g2, nv,
+                h0, h1, h2, z)
     w = (mub - _MU_MIN) / (_MU_MAX - _MU_MIN)
     w = min(max(w, 0.0), 1.0)
     x0, x1, x2 = _closest_3d(a0, a1, a2, w * f0 + (1 - w) * h0, w * f1 + (1 - w) * h1,
                              w * f2 + (1 - w) * h2)
-    return x0, x1, x2, 1.0 - w
+    return x0, x1, x2, 1.0 - w, 3, f0, f1, f2, tb, best, mub_raw, fade, faded, mub, g0, g1, g2, nv, h0, h1, h2, w
 
 
 # ---------------------------------------------------------------------------- plane section and path
@@ -639,85 +698,95 @@ def _geodesic(a0, a1, a2, X10, X11, X12, X20, X21, X22, t10, t11, t12, arc):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
-    """Wrap the segment ``p -> s`` over the ellipsoid ``radii`` (its frame, metres); see the module doc.
+def _prelude(p, s, radii):
+    """Scaling, OpenSim's inside / no-wrap tests and the line-ellipsoid cut of ``p -> s``.
 
-    Args:
-        p, s: ``(3,)`` float64 end points of the segment [m].
-        radii: ``(3,)`` float64 semi-axes along local x, y, z [m].
-        axis, sign: int quadrant as returned by ``shoulder_pin.wrapping._parse_quadrant`` (sign 0 = all).
-        method: :data:`HYBRID`, :data:`MIDPOINT` or :data:`GEODESIC` (the hybrid path refined to a
-            geodesic by Newton shooting; the hybrid result where that fails or is longer).
-        out: ``(7,)`` float64, written: ``t1`` (0:3), ``t2`` (3:6), arc length [m] (6); ``p``, ``s``,
-            0 when the segment does not wrap.
-
-    Returns:
-        OpenSim's code: 0 (``NO_WRAP``; also for a degenerate wrapping plane, as the reference),
-        1 (``INSIDE``: an end point inside) or 3 (``MANDATORY``: wrapped).
+    Returns ``code`` (-1: the segment wraps, go on; else the final WrapAction), the scale ``fac``, the
+    scaled radii ``a``, end points ``X1``, ``X2``, their on-surface flags, the cut points ``R1``, ``R2``
+    (roots ``l1``, ``l2`` of ``X2 + l D``) and ``D = X1 - X2``; all scaled by ``fac``.
     """
-    p0, p1, p2 = p[0], p[1], p[2]
-    s0, s1, s2 = s[0], s[1], s[2]
-    out[0], out[1], out[2] = p0, p1, p2
-    out[3], out[4], out[5] = s0, s1, s2
-    out[6] = 0.0
     fac = 3.0 / ((radii[0] + radii[1]) + radii[2])
     a0, a1, a2 = radii[0] * fac, radii[1] * fac, radii[2] * fac
-    X10, X11, X12 = p0 * fac, p1 * fac, p2 * fac
-    X20, X21, X22 = s0 * fac, s1 * fac, s2 * fac
+    X10, X11, X12 = p[0] * fac, p[1] * fac, p[2] * fac
+    X20, X21, X22 = s[0] * fac, s[1] * fac, s[2] * fac
+    D0, D1, D2 = X10 - X20, X11 - X21, X12 - X22
+    code = -1
+    l1 = l2 = 0.0
     y0, y1, y2 = X10 / a0, X11 / a1, X12 / a2
     q1 = _dot(y0, y1, y2, y0, y1, y2)
     y0, y1, y2 = X20 / a0, X21 / a1, X22 / a2
     q2 = _dot(y0, y1, y2, y0, y1, y2)
-    if q1 - 1 < -_SURFACE or q2 - 1 < -_SURFACE:
-        return _INSIDE
     e0, e1, e2 = _unit(X10, X11, X12)
     g0, g1, g2 = _unit(X20, X21, X22)
-    if abs(_dot(e0, e1, e2, g0, g1, g2) - 1.0) < 1e-4:
-        return _NO_WRAP
-    # line-ellipsoid cut: X2 + l D, both roots strictly inside (0, 1)
-    D0, D1, D2 = X10 - X20, X11 - X21, X12 - X22
-    f0, f1, f2 = D0 / a0, D1 / a1, D2 / a2
-    qa = _dot(f0, f1, f2, f0, f1, f2)
-    qb = 2.0 * _dot(f0, f1, f2, y0, y1, y2)
-    qc = _dot(y0, y1, y2, y0, y1, y2) - 1.0
-    disc = qb * qb - 4.0 * qa * qc
-    if not disc >= 0:
-        return _NO_WRAP
-    sq = math.sqrt(disc)
-    l1 = (-qb + sq) / (2 * qa)
-    l2 = (-qb - sq) / (2 * qa)
-    if not (l1 > 0 and l1 < 1 and l2 > 0 and l2 < 1):
-        return _NO_WRAP
+    if q1 - 1 < -_SURFACE or q2 - 1 < -_SURFACE:
+        code = _INSIDE
+    elif abs(_dot(e0, e1, e2, g0, g1, g2) - 1.0) < 1e-4:
+        code = _NO_WRAP
+    else:
+        # line-ellipsoid cut: X2 + l D, both roots strictly inside (0, 1)
+        f0, f1, f2 = D0 / a0, D1 / a1, D2 / a2
+        qa = _dot(f0, f1, f2, f0, f1, f2)
+        qb = 2.0 * _dot(f0, f1, f2, y0, y1, y2)
+        qc = _dot(y0, y1, y2, y0, y1, y2) - 1.0
+        disc = qb * qb - 4.0 * qa * qc
+        if not disc >= 0:
+            code = _NO_WRAP
+        else:
+            sq = math.sqrt(disc)
+            l1 = (-qb + sq) / (2 * qa)
+            l2 = (-qb - sq) / (2 * qa)
+            if not (l1 > 0 and l1 < 1 and l2 > 0 and l2 < 1):
+                code = _NO_WRAP
     R10, R11, R12 = X20 + l1 * D0, X21 + l1 * D1, X22 + l1 * D2
     R20, R21, R22 = X20 + l2 * D0, X21 + l2 * D1, X22 + l2 * D2
-    # the geodesic starts from the hybrid solution (as the reference's)
-    c0, c1, c2, fw = _c1(MIDPOINT if method == MIDPOINT else HYBRID, a0, a1, a2, R10, R11, R12, R20, R21, R22,
-                         D0, D1, D2)
-    # quadrant: mirror a c1 on the wrong side; pull a fan's c1 towards the quadrant plane
-    if sign != 0:
-        ca = c0 if axis == 0 else (c1 if axis == 1 else c2)
-        if (1 if ca >= 0 else -1) != sign:
-            w = min(fw, 1.0)
-            if axis == 0:
-                c0 = -c0
-            elif axis == 1:
-                c1 = -c1
-            else:
-                c2 = -c2
-            if w > 0:
-                if axis == 0:
-                    c0 *= 1.0 - w
-                elif axis == 1:
-                    c1 *= 1.0 - w
-                else:
-                    c2 *= 1.0 - w
-                c0, c1, c2 = _closest_3d(a0, a1, a2, c0, c1, c2)
     on1 = abs(q1 - 1) < _SURFACE
     on2 = abs(q2 - 1) < _SURFACE
-    # plane through X1, X2, c1
+    return (code, fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
+            R10, R11, R12, R20, R21, R22, l1, l2, D0, D1, D2)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _quadrant(a0, a1, a2, c0, c1, c2, fw, axis, sign):
+    """OpenSim's quadrant rule on ``c1``: mirror it when on the wrong side; a fan's ``c1`` (weight
+    ``w = min(fw, 1) > 0``) is also pulled towards the quadrant plane by ``1 - w`` and put back on the
+    surface. Returns the new ``c1``, ``mirrored`` and ``w`` (``w > 0``: pulled)."""
+    if sign == 0:
+        return c0, c1, c2, False, 0.0
+    ca = c0 if axis == 0 else (c1 if axis == 1 else c2)
+    if (1 if ca >= 0 else -1) == sign:
+        return c0, c1, c2, False, 0.0
+    w = min(fw, 1.0)
+    if axis == 0:
+        c0 = -c0
+    elif axis == 1:
+        c1 = -c1
+    else:
+        c2 = -c2
+    if w > 0:
+        if axis == 0:
+            c0 *= 1.0 - w
+        elif axis == 1:
+            c1 *= 1.0 - w
+        else:
+            c2 *= 1.0 - w
+        c0, c1, c2 = _closest_3d(a0, a1, a2, c0, c1, c2)
+    return c0, c1, c2, True, w
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _planar(a0, a1, a2, X10, X11, X12, X20, X21, X22, c0, c1, c2, on1, on2):
+    """The planar path in the plane through ``X1``, ``X2`` and ``c1`` (scaled frame).
+
+    Returns ``ok`` (False: degenerate plane, the reference's NO_WRAP), the plane's unit normal ``n``, the
+    section ellipse (centre ``C``, radii ``A <= B``, axes ``E1``, ``E2``), the arc's start angle and
+    span (increasing section angle), the tangent points ``T`` (after X1) and ``V`` (before X2), the arc
+    length, the tangent points' section angles ``th1``, ``th2`` and ``from_t1`` (the arc starts at ``T``).
+    """
     n0, n1, n2 = _cross(X10 - X20, X11 - X21, X12 - X22, X10 - c0, X11 - c1, X12 - c2)
-    if not _norm(n0, n1, n2) > 1e-12:
-        return _NO_WRAP  # the reference's `good == False`: not wrapped, code left at NO_WRAP
+    good = _norm(n0, n1, n2) > 1e-12
+    if not good:
+        z = 0.0
+        return good, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, good
     n0, n1, n2 = _unit(n0, n1, n2)
     h = _dot(n0, n1, n2, c0, c1, c2)
     # section ellipse of the plane n . x = h: centre C, radii A <= B, axes E1, E2 = n x E1
@@ -753,7 +822,8 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
     ccw = _mod_2pi(th2 - th1)
     T0, T1, T2 = _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, th1 + 0.5 * ccw)
     k0, k1, k2 = _cross(w0, w1, w2, T0 - X10, T1 - X11, T2 - X12)
-    if _sign(_dot(k0, k1, k2, n0, n1, n2)) == sc:
+    from_t1 = _sign(_dot(k0, k1, k2, n0, n1, n2)) == sc
+    if from_t1:
         start, span = th1, ccw
     else:
         start, span = th2, _TWO_PI - ccw
@@ -767,6 +837,43 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
         V0, V1, V2 = _on(C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, th2)
     ab = A / B
     arc = _arc(B, 1.0 - ab * ab, start, span)
+    return (good, n0, n1, n2, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, start, span,
+            T0, T1, T2, V0, V1, V2, arc, th1, th2, from_t1)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
+    """Wrap the segment ``p -> s`` over the ellipsoid ``radii`` (its frame, metres); see the module doc.
+
+    Args:
+        p, s: ``(3,)`` float64 end points of the segment [m].
+        radii: ``(3,)`` float64 semi-axes along local x, y, z [m].
+        axis, sign: int quadrant as returned by ``shoulder_pin.wrapping._parse_quadrant`` (sign 0 = all).
+        method: :data:`HYBRID`, :data:`MIDPOINT` or :data:`GEODESIC` (the hybrid path refined to a
+            geodesic by Newton shooting; the hybrid result where that fails or is longer).
+        out: ``(7,)`` float64, written: ``t1`` (0:3), ``t2`` (3:6), arc length [m] (6); ``p``, ``s``,
+            0 when the segment does not wrap.
+
+    Returns:
+        OpenSim's code: 0 (``NO_WRAP``; also for a degenerate wrapping plane, as the reference),
+        1 (``INSIDE``: an end point inside) or 3 (``MANDATORY``: wrapped).
+    """
+    out[0], out[1], out[2] = p[0], p[1], p[2]
+    out[3], out[4], out[5] = s[0], s[1], s[2]
+    out[6] = 0.0
+    (code, fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
+     R10, R11, R12, R20, R21, R22, _l1, _l2, D0, D1, D2) = _prelude(p, s, radii)
+    if code >= 0:
+        return code
+    # the geodesic starts from the hybrid solution (as the reference's)
+    T = numba.carray(_stack_block(), _FAN - 2)
+    c0, c1, c2, fw = _c1(MIDPOINT if method == MIDPOINT else HYBRID, a0, a1, a2, R10, R11, R12, R20, R21, R22,
+                         D0, D1, D2, T, T, T, T, False)[:4]
+    c0, c1, c2, _mirrored, _w = _quadrant(a0, a1, a2, c0, c1, c2, fw, axis, sign)
+    (ok, _n0, _n1, _n2, _C0, _C1, _C2, _A, _B, _E10, _E11, _E12, _E20, _E21, _E22, _start, _span,
+     T0, T1, T2, V0, V1, V2, arc, _th1, _th2, _from_t1) = _planar(a0, a1, a2, X10, X11, X12, X20, X21, X22, c0, c1, c2, on1, on2)
+    if not ok:
+        return _NO_WRAP  # the reference's `good == False`: not wrapped, code left at NO_WRAP
     if method == GEODESIC:
         ok, G0, G1, G2, H0, H1, H2, garc = _geodesic(a0, a1, a2, X10, X11, X12, X20, X21, X22, T0, T1, T2, arc)
         # keep only a geodesic no longer than the planar path (Newton can land on a saddle)
