@@ -11,7 +11,9 @@ and centre from ``data.oMi`` — the linear part of the point's Pinocchio frame 
     ∂L/∂ω_J = R_Jᵀ Σ_{j distal to J} (P_j − c_J) × f_j.
 
 The latissimus dorsi's moving points add ``f_j · ∂P_j/∂q_elv · ∂q_elv/∂ω_GH`` (q_elv = the source's
-``shoulder_elv``). Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
+``shoulder_elv``). Where the arc is not a shortest path (OpenSim's planar ellipsoid wrap) the envelope
+property fails; there ``paths.corrections`` adds the rest of the exact gradient at the segment's two
+ends, pulling the end's body and, equal and opposite, the obstacle's body (see :func:`point_forces`). Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
 on request, elbow flexion and pronation–supination. Units: metres (N·m of moment per N of tension).
 The sum runs in the compiled :func:`shoulder_pin.kernels.arms.moment_arms_from_points`.
 """

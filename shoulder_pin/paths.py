@@ -31,8 +31,12 @@ straight segments between the first-pass tangent points plus the LAST pass's arc
 holds the locations OpenSim reports (the ones its length is made of); ``MusclePaths.points_latest`` the
 last computed tangent points (where the arcs start and end).
 
-Moment arms: with stale points the length is not an envelope: for Infraspinatus_I/S and
-Subscapularis_M the envelope formula (on ``points`` or ``points_latest``) differs from ``-dL/dq`` of
+Moment arms: OpenSim's planar ellipsoid wrap is not a shortest path, so its length is no envelope;
+for a muscle whose only wrap object is such an ellipsoid the exact gradient of the wrapped length
+(:mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`) is added at the segment's two ends
+(``MusclePaths.corrections``), and its moment arms equal ``-dL/dq``. With two wrap objects and stale
+points the length is not an envelope either: for Infraspinatus_I/S and Subscapularis_M the envelope
+formula (on ``points`` or ``points_latest``), which those six muscles keep, differs from ``-dL/dq`` of
 these lengths by up to ~10 mm at some postures. OpenSim has the same inconsistency: its
 ``computeMomentArm`` (``GeometryPath::addInEquivalentForces``: directions between the stale ground
 locations, applied at the latest local locations) differs from finite differences of its own length
