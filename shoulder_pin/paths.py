@@ -37,7 +37,7 @@ for a muscle whose only wrap object is such an ellipsoid the exact gradient of t
 (``MusclePaths.corrections``), and its moment arms equal ``-dL/dq``. With two wrap objects and stale
 points the length is not an envelope either: for Infraspinatus_I/S and Subscapularis_M the envelope
 formula (on ``points`` or ``points_latest``), which those six muscles keep, differs from ``-dL/dq`` of
-these lengths by up to ~10 mm at some postures. OpenSim has the same inconsistency: its
+these lengths by up to ~35 mm at some postures. OpenSim has the same inconsistency: its
 ``computeMomentArm`` (``GeometryPath::addInEquivalentForces``: directions between the stale ground
 locations, applied at the latest local locations) differs from finite differences of its own length
 by up to ~12 mm for Infraspinatus_I; the envelope formula on ``points`` is within ~0.1 mm of it at most
@@ -630,13 +630,17 @@ def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim") -> Mu
 def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, R: np.ndarray,
                           t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(corr, corr_body)`` per node for paths computed outside a workspace (the numpy engine): the same
-    compiled :func:`shoulder_pin.kernels.paths.wrap_gradients`, on a workspace of the plan kept with it."""
+    compiled :func:`shoulder_pin.kernels.paths.wrap_gradients`, on a workspace of the plan kept with it
+    per thread (its buffers are overwritten by every call)."""
     from shoulder_pin.kernels.workspace import PathWorkspace, kernel_supports
 
-    ws = plan.__dict__.get("_gradient_workspace")
+    local = plan.__dict__.get("_gradient_local")
+    if local is None:
+        local = threading.local()
+        object.__setattr__(plan, "_gradient_local", local)
+    ws = getattr(local, "ws", None)
     if ws is None:
-        ws = PathWorkspace(plan) if kernel_supports(plan) else False
-        object.__setattr__(plan, "_gradient_workspace", ws)
+        ws = local.ws = PathWorkspace(plan) if kernel_supports(plan) else False
     if ws is False:
         return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64)
     grid = np.zeros((len(counts), ws.nodes.shape[1]), dtype=np.int64)

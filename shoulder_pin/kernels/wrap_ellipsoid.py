@@ -226,11 +226,15 @@ def _arc(B, m, th0, dth):
 
 # ----------------------------------------------------------------------- closest points (Eberly)
 @numba.njit(cache=True, error_model="numpy")
-def _newton_2d(a2, b2, au, bv, t):
-    """Eberly's 2-D iteration (OpenSim's stopping rule); the ``t`` of the last evaluated ``f``."""
-    used = t
+def _newton_2d_steps(a2, b2, au, bv, t, eU, eV, gU, gV, want_grad):
+    """Eberly's 2-D iteration (OpenSim's stopping rule); the ``t`` of the last evaluated ``f``.
+
+    With ``want_grad`` it also carries ``dt/d(U, V)`` along the iterates (forward mode, for
+    :mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`): ``g`` its start, ``e = d(au, bv)/d(U, V)``.
+    """
+    used, hU, hV = t, gU, gV
     for _ in range(_NEWTON_STEPS):
-        used = t
+        used, hU, hV = t, gU, gV
         P = t + a2
         Q = t + b2
         f = P * P * Q * Q - au * Q * Q - bv * P * P
@@ -242,35 +246,76 @@ def _newton_2d(a2, b2, au, bv, t):
         step = f / den
         if not math.isfinite(step):
             break
+        if want_grad:  # t' = t - f/f_t: dt' = dt - ((f_t dt + f_c dc) f_t - f (f_tt dt + f_tc dc)) / f_t^2
+            dd = 2.0 * ((P + Q) * (P + Q) + 2.0 * P * Q - au - bv)
+            inv = 1.0 / (den * den)
+            gU = gU - ((den * gU - Q * Q * eU) * den - f * (dd * gU - 2.0 * Q * eU)) * inv
+            gV = gV - ((den * gV - P * P * eV) * den - f * (dd * gV - 2.0 * P * eV)) * inv
         t = t - step
-    return used
+    return used, hU, hV
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _newton_2d(a2, b2, au, bv, t):
+    """Eberly's 2-D iteration (OpenSim's stopping rule); the ``t`` of the last evaluated ``f``."""
+    return _newton_2d_steps(a2, b2, au, bv, t, 0.0, 0.0, 0.0, 0.0, False)[0]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _f3(t, s0, s1, s2, c0, c1, c2):
+    """Eberly's 3-D function ``f(t)`` and ``f'(t)`` (``s = a^2``, ``c = a^2 u^2``) with its products."""
+    P = t + s0
+    Q = t + s1
+    R = t + s2
+    PQ = P * Q
+    QR = Q * R
+    PR = P * R
+    PQR = PQ * R
+    f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
+    fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
+    return f, fp, P, Q, R, PQ, QR, PR, PQR
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _tangent_3d(f, fp, P, Q, R, PQ, QR, PR, PQR, c0, c1, c2, e0, e1, e2, g0, g1, g2):
+    """``dt/du`` after one Newton step ``t' = t - f/f_t`` from ``dt/du = g`` (``e = dc/du``, diagonal):
+    ``dt' = dt - ((f_t dt + f_c dc) f_t - f (f_tt dt + f_tc dc)) / f_t^2``."""
+    S2 = QR + PR + PQ
+    fpp = 2.0 * (S2 * S2 + 2.0 * PQR * (P + Q + R) - c0 * ((Q + R) * (Q + R) + 2.0 * QR)
+                 - c1 * ((P + R) * (P + R) + 2.0 * PR) - c2 * ((P + Q) * (P + Q) + 2.0 * PQ))
+    inv = 1.0 / (fp * fp)
+    return (g0 - ((fp * g0 - QR * QR * e0) * fp - f * (fpp * g0 - 2.0 * QR * (Q + R) * e0)) * inv,
+            g1 - ((fp * g1 - PR * PR * e1) * fp - f * (fpp * g1 - 2.0 * PR * (P + R) * e1)) * inv,
+            g2 - ((fp * g2 - PQ * PQ * e2) * fp - f * (fpp * g2 - 2.0 * PQ * (P + Q) * e2)) * inv)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _newton_3d_steps(s0, s1, s2, c0, c1, c2, t, e0, e1, e2, g0, g1, g2, want_grad):
+    """Eberly's 3-D iteration (``s = a^2``, ``c = a^2 u^2``, OpenSim's stopping rule); the ``t`` of the
+    last evaluated ``f``, and with ``want_grad`` its ``dt/du`` carried along the iterates
+    (:func:`_tangent_3d`; ``g`` its start, ``e = dc/du``)."""
+    used, h0, h1, h2 = t, g0, g1, g2
+    for _ in range(_NEWTON_STEPS):
+        used, h0, h1, h2 = t, g0, g1, g2
+        f, fp, P, Q, R, PQ, QR, PR, PQR = _f3(t, s0, s1, s2, c0, c1, c2)
+        if not abs(f) >= _NEWTON_TOL:
+            break
+        if fp == 0.0:
+            break
+        step = f / fp
+        if not math.isfinite(step):
+            break
+        if want_grad:
+            g0, g1, g2 = _tangent_3d(f, fp, P, Q, R, PQ, QR, PR, PQR, c0, c1, c2, e0, e1, e2, g0, g1, g2)
+        t = t - step
+    return used, h0, h1, h2
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _newton_3d(s0, s1, s2, c0, c1, c2, t):
     """Eberly's 3-D iteration (``s = a^2``, ``c = a^2 u^2``, OpenSim's stopping rule); the ``t`` of the
     last evaluated ``f``."""
-    used = t
-    for _ in range(_NEWTON_STEPS):
-        used = t
-        P = t + s0
-        Q = t + s1
-        R = t + s2
-        PQ = P * Q
-        QR = Q * R
-        PR = P * R
-        PQR = PQ * R
-        f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
-        if not abs(f) >= _NEWTON_TOL:
-            break
-        fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
-        if fp == 0.0:
-            break
-        step = f / fp
-        if not math.isfinite(step):
-            break
-        t = t - step
-    return used
+    return _newton_3d_steps(s0, s1, s2, c0, c1, c2, t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)[0]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -377,7 +422,7 @@ def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2, T, GT0, GT1, GT2, want_gr
     ``sum((u/a)^2) < 1`` is too close to call with reciprocals. ``T`` (``_FAN - 2``, the caller's stack
     block) receives each sample's final Newton ``t`` (nan for those redone); with ``want_grad``,
     ``GT0..2`` receive ``dt/du`` carried through the same iterates (forward mode, as
-    ``wrap_ellipsoid_gradient._newton_3d_grad``), for the gradient's ``_fan_vjp``. Returns the unit sum
+    :func:`_newton_3d_steps`), for the gradient's ``_fan_vjp``. Returns the unit sum
     and the length of the sum.
     """
     n = _FAN - 2
@@ -420,43 +465,23 @@ def _fan_direction(a0, a1, a2, r0, r1, r2, d0, d1, d2, T, GT0, GT1, GT2, want_gr
             H0v, H1v, H2v = GT0[lo:hi], GT1[lo:hi], GT2[lo:hi]
             for j in range(hi - lo):
                 t, c0, c1, c2 = Tv[j], C0v[j], C1v[j], C2v[j]
-                P = t + s0
-                Q = t + s1
-                R = t + s2
-                PQ = P * Q
-                QR = Q * R
-                PR = P * R
-                PQR = PQ * R
-                f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
-                fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
+                f, fp, P, Q, R, PQ, QR, PR, PQR = _f3(t, s0, s1, s2, c0, c1, c2)
                 step = f / fp
                 go = (abs(f) >= _NEWTON_TOL) & (abs(step) < math.inf)
-                S2 = QR + PR + PQ
-                fpp = 2.0 * (S2 * S2 + 2.0 * PQR * (P + Q + R) - c0 * ((Q + R) * (Q + R) + 2.0 * QR)
-                             - c1 * ((P + R) * (P + R) + 2.0 * PR) - c2 * ((P + Q) * (P + Q) + 2.0 * PQ))
-                inv = 1.0 / (fp * fp) if go else 0.0
-                e0, e1, e2 = 2.0 * s0 * U0v[j], 2.0 * s1 * U1v[j], 2.0 * s2 * U2v[j]
-                g0, g1, g2 = H0v[j], H1v[j], H2v[j]
-                H0v[j] = g0 - ((fp * g0 - QR * QR * e0) * fp - f * (fpp * g0 - 2.0 * QR * (Q + R) * e0)) * inv
-                H1v[j] = g1 - ((fp * g1 - PR * PR * e1) * fp - f * (fpp * g1 - 2.0 * PR * (P + R) * e1)) * inv
-                H2v[j] = g2 - ((fp * g2 - PQ * PQ * e2) * fp - f * (fpp * g2 - 2.0 * PQ * (P + Q) * e2)) * inv
+                h0, h1, h2 = _tangent_3d(f, fp, P, Q, R, PQ, QR, PR, PQR, c0, c1, c2, 2.0 * s0 * U0v[j],
+                                         2.0 * s1 * U1v[j], 2.0 * s2 * U2v[j], H0v[j], H1v[j], H2v[j])
+                if go:
+                    H0v[j], H1v[j], H2v[j] = h0, h1, h2
                 Tv[j] = t - step if go else t
                 Gv[j] = 1.0 if go else 0.0
-        for j in range(0 if want_grad else hi - lo):
-            t, c0, c1, c2 = Tv[j], C0v[j], C1v[j], C2v[j]
-            P = t + s0
-            Q = t + s1
-            R = t + s2
-            PQ = P * Q
-            QR = Q * R
-            PR = P * R
-            PQR = PQ * R
-            f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
-            fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
-            step = f / fp
-            go = (abs(f) >= _NEWTON_TOL) & (abs(step) < math.inf)  # the reference's rule; nan stops
-            Tv[j] = t - step if go else t
-            Gv[j] = 1.0 if go else 0.0
+        else:
+            for j in range(hi - lo):
+                t, c0, c1, c2 = Tv[j], C0v[j], C1v[j], C2v[j]
+                f, fp, _P, _Q, _R, _PQ, _QR, _PR, _PQR = _f3(t, s0, s1, s2, c0, c1, c2)
+                step = f / fp
+                go = (abs(f) >= _NEWTON_TOL) & (abs(step) < math.inf)  # the reference's rule; nan stops
+                Tv[j] = t - step if go else t
+                Gv[j] = 1.0 if go else 0.0
         while lo < hi and G[lo] == 0.0:
             lo += 1
         while hi > lo and G[hi - 1] == 0.0:
@@ -842,6 +867,28 @@ def _planar(a0, a1, a2, X10, X11, X12, X20, X21, X22, c0, c1, c2, on1, on2):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _unwrapped(p, s, out):
+    """``out`` of a segment that does not wrap: ``t1 = p``, ``t2 = s``, arc 0."""
+    out[0], out[1], out[2] = p[0], p[1], p[2]
+    out[3], out[4], out[5] = s[0], s[1], s[2]
+    out[6] = 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _wrap_plane(pre, axis, sign, method, T, GT0, GT1, GT2, want_grad):
+    """From the :func:`_prelude` ``pre`` of a segment that cuts the ellipsoid: its ``c1`` (:func:`_c1`,
+    the fan's scratch ``T`` and tangents ``GT0..2``), the quadrant rule (:func:`_quadrant`) and the planar
+    path (:func:`_planar`); the three results as they are."""
+    (_code, _fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
+     R10, R11, R12, R20, R21, R22, _l1, _l2, D0, D1, D2) = pre
+    c1r = _c1(MIDPOINT if method == MIDPOINT else HYBRID, a0, a1, a2, R10, R11, R12, R20, R21, R22, D0, D1, D2,
+              T, GT0, GT1, GT2, want_grad)
+    quad = _quadrant(a0, a1, a2, c1r[0], c1r[1], c1r[2], c1r[3], axis, sign)
+    plan = _planar(a0, a1, a2, X10, X11, X12, X20, X21, X22, quad[0], quad[1], quad[2], on1, on2)
+    return c1r, quad, plan
+
+
+@numba.njit(cache=True, error_model="numpy")
 def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
     """Wrap the segment ``p -> s`` over the ellipsoid ``radii`` (its frame, metres); see the module doc.
 
@@ -858,22 +905,17 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
         OpenSim's code: 0 (``NO_WRAP``; also for a degenerate wrapping plane, as the reference),
         1 (``INSIDE``: an end point inside) or 3 (``MANDATORY``: wrapped).
     """
-    out[0], out[1], out[2] = p[0], p[1], p[2]
-    out[3], out[4], out[5] = s[0], s[1], s[2]
-    out[6] = 0.0
-    (code, fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
-     R10, R11, R12, R20, R21, R22, _l1, _l2, D0, D1, D2) = _prelude(p, s, radii)
-    if code >= 0:
-        return code
+    _unwrapped(p, s, out)
+    pre = _prelude(p, s, radii)
+    if pre[0] >= 0:
+        return pre[0]
+    fac, a0, a1, a2, X10, X11, X12, X20, X21, X22 = pre[1:11]
     # the geodesic starts from the hybrid solution (as the reference's)
     T = numba.carray(_stack_block(), _FAN - 2)
-    c0, c1, c2, fw = _c1(MIDPOINT if method == MIDPOINT else HYBRID, a0, a1, a2, R10, R11, R12, R20, R21, R22,
-                         D0, D1, D2, T, T, T, T, False)[:4]
-    c0, c1, c2, _mirrored, _w = _quadrant(a0, a1, a2, c0, c1, c2, fw, axis, sign)
-    (ok, _n0, _n1, _n2, _C0, _C1, _C2, _A, _B, _E10, _E11, _E12, _E20, _E21, _E22, _start, _span,
-     T0, T1, T2, V0, V1, V2, arc, _th1, _th2, _from_t1) = _planar(a0, a1, a2, X10, X11, X12, X20, X21, X22, c0, c1, c2, on1, on2)
-    if not ok:
+    plan = _wrap_plane(pre, axis, sign, method, T, T, T, T, False)[2]
+    if not plan[0]:
         return _NO_WRAP  # the reference's `good == False`: not wrapped, code left at NO_WRAP
+    T0, T1, T2, V0, V1, V2, arc = plan[17:24]
     if method == GEODESIC:
         ok, G0, G1, G2, H0, H1, H2, garc = _geodesic(a0, a1, a2, X10, X11, X12, X20, X21, X22, T0, T1, T2, arc)
         # keep only a geodesic no longer than the planar path (Newton can land on a saddle)

@@ -59,27 +59,25 @@ from shoulder_pin.kernels.wrap_ellipsoid import (
     _MANDATORY,
     _MU_MAX,
     _MU_MIN,
-    _NEWTON_STEPS,
-    _NEWTON_TOL,
     _NO_WRAP,
     _ROUNDOFF,
     _SV_BLEND,
     _TWO_PI,
     GEODESIC,
-    MIDPOINT,
-    _c1,
     _closest_2d,
     _closest_3d,
     _cross,
     _dot,
+    _newton_2d_steps,
+    _newton_3d_steps,
     _norm,
-    _planar,
     _prelude,
-    _quadrant,
     _special_axis,
     _stack_block,
     _start_3d,
     _unit,
+    _unwrapped,
+    _wrap_plane,
     ellipsoid_wrap,
 )
 
@@ -114,79 +112,9 @@ def _closest_vjp(a0, a1, a2, u0, u1, u2, x0, x1, x2, b0, b1, b2, k):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _newton_3d_grad(s0, s1, s2, u0, u1, u2, t, g0, g1, g2):
-    """:func:`shoulder_pin.kernels.wrap_ellipsoid._newton_3d` (same iterates, same stopping rule) with
-    ``dt/du`` carried along each step (forward mode): ``t' = t - f / f_t`` gives
-    ``dt' = dt - ((f_t dt + f_c dc) f_t - f (f_tt dt + f_tc dc)) / f_t^2``, ``c = a^2 u^2``.
-
-    Returns the ``t`` of the last evaluated ``f`` and its gradient with respect to ``u``. This is the
-    derivative of what the iteration computes: OpenSim's ``|f| < 1e-9`` stops some closest points
-    short of the surface (chord points deep inside), where the exact closest point's Jacobian differs.
-    """
-    c0, c1, c2 = s0 * u0 * u0, s1 * u1 * u1, s2 * u2 * u2
-    e0, e1, e2 = 2.0 * s0 * u0, 2.0 * s1 * u1, 2.0 * s2 * u2  # dc/du (diagonal)
-    used, h0, h1, h2 = t, g0, g1, g2
-    for _ in range(_NEWTON_STEPS):
-        used, h0, h1, h2 = t, g0, g1, g2
-        P = t + s0
-        Q = t + s1
-        R = t + s2
-        PQ = P * Q
-        QR = Q * R
-        PR = P * R
-        PQR = PQ * R
-        f = PQR * PQR - c0 * (QR * QR) - c1 * (PR * PR) - c2 * (PQ * PQ)
-        if not abs(f) >= _NEWTON_TOL:
-            break
-        fp = 2.0 * (PQR * (QR + PR + PQ) - c0 * Q * R * (Q + R) - c1 * P * R * (P + R) - c2 * P * Q * (P + Q))
-        if fp == 0.0:
-            break
-        step = f / fp
-        if not math.isfinite(step):
-            break
-        S2 = QR + PR + PQ
-        fpp = 2.0 * (S2 * S2 + 2.0 * PQR * (P + Q + R) - c0 * ((Q + R) * (Q + R) + 2.0 * QR)
-                     - c1 * ((P + R) * (P + R) + 2.0 * PR) - c2 * ((P + Q) * (P + Q) + 2.0 * PQ))
-        inv = 1.0 / (fp * fp)
-        g0 = g0 - ((fp * g0 - QR * QR * e0) * fp - f * (fpp * g0 - 2.0 * QR * (Q + R) * e0)) * inv
-        g1 = g1 - ((fp * g1 - PR * PR * e1) * fp - f * (fpp * g1 - 2.0 * PR * (P + R) * e1)) * inv
-        g2 = g2 - ((fp * g2 - PQ * PQ * e2) * fp - f * (fpp * g2 - 2.0 * PQ * (P + Q) * e2)) * inv
-        t = t - step
-    return used, h0, h1, h2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _newton_2d_grad(a2, b2, U, V, t, gU, gV):
-    """:func:`shoulder_pin.kernels.wrap_ellipsoid._newton_2d` with ``dt/d(U, V)`` carried along (as
-    :func:`_newton_3d_grad`); returns the ``t`` of the last evaluated ``f`` and its gradient."""
-    au, bv = a2 * U * U, b2 * V * V
-    eU, eV = 2.0 * a2 * U, 2.0 * b2 * V
-    used, hU, hV = t, gU, gV
-    for _ in range(_NEWTON_STEPS):
-        used, hU, hV = t, gU, gV
-        P = t + a2
-        Q = t + b2
-        f = P * P * Q * Q - au * Q * Q - bv * P * P
-        if not abs(f) >= _NEWTON_TOL:
-            break
-        den = 2.0 * (P * Q * (P + Q) - au * Q - bv * P)
-        if den == 0.0:
-            break
-        step = f / den
-        if not math.isfinite(step):
-            break
-        dd = 2.0 * ((P + Q) * (P + Q) + 2.0 * P * Q - au - bv)
-        inv = 1.0 / (den * den)
-        gU = gU - ((den * gU - Q * Q * eU) * den - f * (dd * gU - 2.0 * Q * eU)) * inv
-        gV = gV - ((den * gV - P * P * eV) * den - f * (dd * gV - 2.0 * P * eV)) * inv
-        t = t - step
-    return used, hU, hV
-
-
-@numba.njit(cache=True, error_model="numpy")
 def _closest_2d_vjp(A, B, U, V, bx, by):
     """``J^T b`` of OpenSim's 2-D closest point (:func:`~shoulder_pin.kernels.wrap_ellipsoid._closest_2d`)
-    as computed: its Newton iteration differentiated step by step."""
+    as computed: its Newton iteration differentiated step by step (``_newton_2d_steps``)."""
     if abs(U) <= _ROUNDOFF or abs(V) <= _ROUNDOFF:  # degenerate branches: the exact closest point's J
         x, y = _closest_2d(A, B, U, V)
         rx, ry, _r = _closest_vjp(A, B, 1.0, U, V, 0.0, x, y, 0.0, bx, by, 0.0, 2)
@@ -199,7 +127,7 @@ def _closest_2d_vjp(A, B, U, V, bx, by):
         r = math.hypot(U, V)
         amax = max(A, B)
         t, gU, gV = amax * r, amax * U / r, amax * V / r
-    t, gU, gV = _newton_2d_grad(a2, b2, U, V, t, gU, gV)
+    t, gU, gV = _newton_2d_steps(a2, b2, a2 * U * U, b2 * V * V, t, 2.0 * a2 * U, 2.0 * b2 * V, gU, gV, True)
     PA, QB = t + a2, t + b2
     coef = bx * a2 * U / (PA * PA) + by * b2 * V / (QB * QB)
     return bx * a2 / PA - coef * gU, by * b2 / QB - coef * gV
@@ -221,7 +149,7 @@ def _closest_axis_vjp(a0, a1, a2, u0, u1, u2, b0, b1, b2, k):
 @numba.njit(cache=True, error_model="numpy")
 def _closest3_vjp(a0, a1, a2, u0, u1, u2, x0, x1, x2, b0, b1, b2):
     """``J^T b`` of :func:`~shoulder_pin.kernels.wrap_ellipsoid._closest_3d` as computed: its 2-D cases,
-    or its Newton iteration differentiated step by step (:func:`_newton_3d_grad`); ``x`` is unused
+    or its Newton iteration differentiated step by step (``_newton_3d_steps``); ``x`` is unused
     (kept for the call sites' symmetry with the forward pass)."""
     k = _special_axis(a0, a1, a2, u0, u1, u2)
     if k >= 0:
@@ -233,10 +161,17 @@ def _closest3_vjp(a0, a1, a2, u0, u1, u2, x0, x1, x2, b0, b1, b2):
         nu = _norm(u0, u1, u2)
         amax = max(a0, a1, a2)
         g0, g1, g2 = amax * u0 / nu, amax * u1 / nu, amax * u2 / nu
-    t, g0, g1, g2 = _newton_3d_grad(s0, s1, s2, u0, u1, u2, t, g0, g1, g2)
+    t, g0, g1, g2 = _newton_3d_steps(s0, s1, s2, s0 * u0 * u0, s1 * u1 * u1, s2 * u2 * u2, t,
+                                     2.0 * s0 * u0, 2.0 * s1 * u1, 2.0 * s2 * u2, g0, g1, g2, True)
     P, Q, R = t + s0, t + s1, t + s2
     coef = b0 * s0 * u0 / (P * P) + b1 * s1 * u1 / (Q * Q) + b2 * s2 * u2 / (R * R)
     return b0 * s0 / P - coef * g0, b1 * s1 / Q - coef * g1, b2 * s2 / R - coef * g2
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _add_sample(rb0, rb1, rb2, db0, db1, db2, tt, ub0, ub1, ub2):
+    """A fan sample's adjoint ``ub`` of ``u = r + tt d`` added to those of ``r`` and ``d``."""
+    return rb0 + ub0, rb1 + ub1, rb2 + ub2, db0 + tt * ub0, db1 + tt * ub1, db2 + tt * ub2
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath={"reassoc"})
@@ -275,12 +210,7 @@ def _fan_vjp(a0, a1, a2, r0, r1, r2, d0, d1, d2, T, GT0, GT1, GT2, g0, g1, g2, n
         ub0 = eb0 * s0 * iP - coef * gt0 - eb0
         ub1 = eb1 * s1 * iQ - coef * gt1 - eb1
         ub2 = eb2 * s2 * iR - coef * gt2 - eb2
-        rb0 += ub0
-        rb1 += ub1
-        rb2 += ub2
-        db0 += tt * ub0
-        db1 += tt * ub1
-        db2 += tt * ub2
+        rb0, rb1, rb2, db0, db1, db2 = _add_sample(rb0, rb1, rb2, db0, db1, db2, tt, ub0, ub1, ub2)
     if odd:
         for j in range(n):
             if not math.isnan(T[j]):
@@ -296,13 +226,7 @@ def _fan_vjp(a0, a1, a2, r0, r1, r2, d0, d1, d2, T, GT0, GT1, GT2, g0, g1, g2, n
             ww = _dot(w0, w1, w2, vb0, vb1, vb2)
             eb0, eb1, eb2 = (vb0 - ww * w0) / ne, (vb1 - ww * w1) / ne, (vb2 - ww * w2) / ne
             j0, j1, j2 = _closest3_vjp(a0, a1, a2, u0, u1, u2, x0, x1, x2, eb0, eb1, eb2)
-            ub0, ub1, ub2 = j0 - eb0, j1 - eb1, j2 - eb2
-            rb0 += ub0
-            rb1 += ub1
-            rb2 += ub2
-            db0 += tt * ub0
-            db1 += tt * ub1
-            db2 += tt * ub2
+            rb0, rb1, rb2, db0, db1, db2 = _add_sample(rb0, rb1, rb2, db0, db1, db2, tt, j0 - eb0, j1 - eb1, j2 - eb2)
     return rb0, rb1, rb2, db0, db1, db2
 
 
@@ -370,24 +294,22 @@ def ellipsoid_wrap_gradient(p, s, radii, axis, sign, method, out, grad):
         grad[i] = 0.0
     if method == GEODESIC:
         return ellipsoid_wrap(p, s, radii, axis, sign, method, out)
-    out[0], out[1], out[2] = p[0], p[1], p[2]
-    out[3], out[4], out[5] = s[0], s[1], s[2]
-    out[6] = 0.0
-    (code, fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
-     R10, R11, R12, R20, R21, R22, l1, l2, D0, D1, D2) = _prelude(p, s, radii)
-    if code >= 0:
-        return code
+    _unwrapped(p, s, out)
+    pre = _prelude(p, s, radii)
+    if pre[0] >= 0:
+        return pre[0]
+    (_code, fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
+     R10, R11, R12, R20, R21, R22, l1, l2, D0, D1, D2) = pre
     T = numba.carray(_stack_block(), _FAN - 2)
     GT0 = numba.carray(_stack_block(), _FAN - 2)
     GT1 = numba.carray(_stack_block(), _FAN - 2)
     GT2 = numba.carray(_stack_block(), _FAN - 2)
+    c1r, quad, plan = _wrap_plane(pre, axis, sign, method, T, GT0, GT1, GT2, not (on1 or on2))
     (cp0, cp1, cp2, fw, branch, F0, F1, F2, tb, best, mub_raw, fade, faded, mub, g0, g1, g2, nv,
-     H0, H1, H2, wgt) = _c1(MIDPOINT if method == MIDPOINT else 0, a0, a1, a2, R10, R11, R12, R20, R21, R22,
-                            D0, D1, D2, T, GT0, GT1, GT2, not (on1 or on2))
-    c0, c1, c2, mirrored, wq = _quadrant(a0, a1, a2, cp0, cp1, cp2, fw, axis, sign)
+     H0, H1, H2, wgt) = c1r
+    c0, c1, c2, mirrored, wq = quad
     (good, n0, n1, n2, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22, start, span,
-     T0, T1, T2, V0, V1, V2, arc, th1, th2, from_t1) = _planar(a0, a1, a2, X10, X11, X12, X20, X21, X22, c0, c1, c2,
-                                                              on1, on2)
+     T0, T1, T2, V0, V1, V2, arc, th1, th2, from_t1) = plan
     if not good:
         return _NO_WRAP
     out[0], out[1], out[2] = T0 / fac, T1 / fac, T2 / fac
