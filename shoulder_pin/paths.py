@@ -446,20 +446,23 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
                 results[m] = [NO_WRAP] * n_wraps[m]
                 waiting.append(m)
 
+    def advance(m: int, done: list[int]) -> None:
+        """Move muscle ``m`` past the wrap it just applied or skipped; a finished pass goes to ``done``."""
+        pos[m] += 1
+        if pos[m] == n_wraps[m]:
+            waiting.remove(m)
+            done.append(m)
+
     while waiting:
         # skip wraps over inactive obstacles (OpenSim: result noWrap, the old tangent points removed)
         done = []
         for m in list(waiting):
-            while pos[m] < n_wraps[m] and not slot_active[woff[m] + order[m][pos[m]]]:
-                g = woff[m] + order[m][pos[m]]
-                w1 = n_pts + 2 * g
+            while m in waiting and not slot_active[woff[m] + order[m][pos[m]]]:
+                w1 = n_pts + 2 * (woff[m] + order[m][pos[m]])
                 if w1 in paths[m]:
                     j = paths[m].index(w1)
                     del paths[m][j:j + 2]
-                pos[m] += 1
-            if pos[m] == n_wraps[m]:
-                waiting.remove(m)
-                done.append(m)
+                advance(m, done)
         if done:
             end_of_pass(done)
             continue
@@ -523,10 +526,7 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
                 fresh[w1], fresh[w1 + 1], arc[g] = t1w[best], t2w[best], arcs_r[best]
                 j = req_j[best]
                 paths[m][j + 1:j + 1] = [w1, w1 + 1]
-            pos[m] += 1
-            if pos[m] == n_wraps[m]:
-                waiting.remove(m)
-                done.append(m)
+            advance(m, done)
         if done:
             end_of_pass(done)
 

@@ -326,6 +326,30 @@ _MAX_SPIRAL_ITERATIONS = 100  # OpenSim's MAX_ITERATIONS in WrapCylinder.cpp
 _SPIRAL_STEP = 0.002  # OpenSim samples the spiral every 2 mm
 
 
+def _adjusted_height(z, x0, x1, x2, o0, o1, q0, q1, w0, w1, w2):
+    """One tangent point's step of :func:`_iterate_tangency` (OpenSim's ``_adjust_tangent_point``):
+    its new height and whether it moved.
+
+    ``x``: the path's end point; ``(o0, o1)``: the tangent point's horizontal offset from it; ``(q0, q1)``
+    its horizontal position, ``z`` its height; ``w``: the neighbouring spiral point. If the angles of
+    ``x -> t`` and ``t -> w`` with the axis differ by more than 0.1 deg, ``t`` slides 1.5 times the way
+    to the point of its axis-parallel line closest to the line ``x w``.
+    """
+    d2 = z - x2
+    nn = math.sqrt(o0 * o0 + o1 * o1 + d2 * d2)
+    ca = d2 / nn if nn > 0.0 else 0.0
+    f0, f1, f2 = w0 - q0, w1 - q1, w2 - z
+    nn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    cb = f2 / nn if nn > 0.0 else 0.0
+    if abs(math.acos(ca) - math.acos(cb)) > _TANGENCY:  # |ca|, |cb| <= 1: a component over the norm
+        g0, g1 = w0 - x0, w1 - x1
+        gg = g0 * g0 + g1 * g1
+        if gg > 0.0:
+            u = (o0 * g0 + o1 * g1) / gg
+            return z + 1.5 * (x2 + u * (w2 - x2) - z), True
+    return z, False
+
+
 def _iterate_tangency(P, S, q1, q2, z1, z2, r, sweep):
     """OpenSim's tangent-point iteration of a cylinder wrap in a multi-wrap path.
 
@@ -342,8 +366,8 @@ def _iterate_tangency(P, S, q1, q2, z1, z2, r, sweep):
     only a few rows per call, where numpy's per-call overhead would dominate.
     """
     z1, z2 = z1.copy(), z2.copy()
-    acos, cos, sin, sqrt, floor = math.acos, math.cos, math.sin, math.sqrt, math.floor
-    thr, step, rounds = _TANGENCY, _SPIRAL_STEP, _MAX_SPIRAL_ITERATIONS
+    cos, sin, sqrt, floor = math.cos, math.sin, math.sqrt, math.floor
+    step, rounds = _SPIRAL_STEP, _MAX_SPIRAL_ITERATIONS
     for k, (p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk) in enumerate(zip(
             *P.T.tolist(), *S.T.tolist(), *q1[:, :2].T.tolist(), *q2[:, :2].T.tolist(), sweep.tolist(),
             z1.tolist(), z2.tolist(), np.broadcast_to(r, sweep.shape).tolist())):
@@ -359,40 +383,14 @@ def _iterate_tangency(P, S, q1, q2, z1, z2, r, sweep):
             # --- t1 against the spiral point at t (OpenSim's _adjust_tangent_point)
             ang = sw * t
             c, s = cos(ang), sin(ang)
-            w0, w1, w2 = c * a0 - s * a1, s * a0 + c * a1, za + t * axial
-            d2 = za - p2
-            nn = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            ca = d2 / nn if nn > 0.0 else 0.0
-            f0, f1, f2 = w0 - a0, w1 - a1, w2 - za
-            nn = sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-            cb = f2 / nn if nn > 0.0 else 0.0
-            moved = False
-            if abs(acos(ca) - acos(cb)) > thr:  # |ca|, |cb| <= 1: a component over the norm
-                g0, g1 = w0 - p0, w1 - p1  # closest point of the vertical line through t1 to the line p w
-                gg = g0 * g0 + g1 * g1
-                if gg > 0.0:
-                    u = (d0 * g0 + d1 * g1) / gg
-                    za_new = za + 1.5 * (p2 + u * (w2 - p2) - za)
-                    moved = True
-            if not moved:
-                za_new = za
+            za_new, moved1 = _adjusted_height(za, p0, p1, p2, d0, d1, a0, a1, c * a0 - s * a1, s * a0 + c * a1,
+                                              za + t * axial)
             # --- t2 against the spiral point at 1 - t, built from the moved t1 and the old axial distance
             ang = sw * (1.0 - t)
             c, s = cos(ang), sin(ang)
-            w0, w1, w2 = c * a0 - s * a1, s * a0 + c * a1, za_new + (1.0 - t) * axial
-            d2 = zb - s2
-            nn = sqrt(e0 * e0 + e1 * e1 + d2 * d2)
-            ca = d2 / nn if nn > 0.0 else 0.0
-            f0, f1, f2 = w0 - b0, w1 - b1, w2 - zb
-            nn = sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-            cb = f2 / nn if nn > 0.0 else 0.0
-            if abs(acos(ca) - acos(cb)) > thr:  # |ca|, |cb| <= 1: a component over the norm
-                g0, g1 = w0 - s0, w1 - s1
-                gg = g0 * g0 + g1 * g1
-                if gg > 0.0:
-                    u = (e0 * g0 + e1 * g1) / gg
-                    zb = zb + 1.5 * (s2 + u * (w2 - s2) - zb)
-                    moved = True
+            zb, moved2 = _adjusted_height(zb, s0, s1, s2, e0, e1, b0, b1, c * a0 - s * a1, s * a0 + c * a1,
+                                          za_new + (1.0 - t) * axial)
+            moved = moved1 or moved2
             za = za_new
             if not moved:
                 break
