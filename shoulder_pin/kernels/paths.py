@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from shoulder_pin.kernels.wrap_ellipsoid import GEODESIC, ellipsoid_wrap
+from shoulder_pin.kernels.wrap_ellipsoid import ellipsoid_wrap
 from shoulder_pin.kernels.wrap_ellipsoid_gradient import ellipsoid_wrap_gradient
 from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
 
@@ -250,12 +250,12 @@ def _see_again(x, fresh, seen):
 
 
 @njit(cache=True)
-def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_kind, slot_method, slot_axis, slot_sign,
+def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
                    slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr, corr_body):
     """Exact length gradients where OpenSim's ellipsoid wrap is not an envelope (thorax frame).
 
     For every muscle whose one wrap object is an ellipsoid wrapped by the planar "hybrid" or "midpoint"
-    method, the segment's end nodes ``a`` (before the tangent points) and ``b`` (after) get
+    method (``slot_gradient``, as :func:`assemble_paths` takes it), the segment's end nodes ``a`` (before the tangent points) and ``b`` (after) get
     ``corr[x] = dl/dx - e_x``: the exact gradient of the wrapped length
     (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`) minus the envelope's
     unit vector from the tangent point, rotated to the thorax frame. ``l`` depends on ``x`` relative to
@@ -271,7 +271,7 @@ def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_kind, slot_metho
         corr_body[x] = -1
     for m in range(counts.shape[0]):
         g = slot_offset[m]
-        if slot_offset[m + 1] - g != 1 or slot_kind[g] != KIND_ELLIPSOID or slot_method[g] == GEODESIC:
+        if slot_offset[m + 1] == g or not slot_gradient[g]:
             continue
         cnt = counts[m]
         mn = nodes[m]
@@ -284,12 +284,12 @@ def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_kind, slot_metho
             continue
         a, b = mn[j - 1], mn[j + 2]
         ob = slot_obstacle[g]
-        for i in range(3):
-            P[i] = ((pos[a, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
-                    + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
-            S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
-                    + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
         if compute:
+            for i in range(3):
+                P[i] = ((pos[a, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                        + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
+                S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                        + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
             ellipsoid_wrap_gradient(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g], out, grad)
             for i in range(7):
                 slot_grad[g, i] = grad[i]

@@ -114,7 +114,7 @@ class PathWorkspace:
         paths ``nodes`` (m, width), ``counts`` (m,), node locations ``pos`` (N, 3) and obstacle frames
         ``Ro`` (O, 3, 3), ``to`` (O, 3) in the thorax frame [m]; ``compute=False``: from the gradients
         :meth:`run` left (its own paths only)."""
-        _paths.wrap_gradients(nodes, counts, pos, self.n_points, self.slot_offset, self.slot_kind, self.slot_method,
+        _paths.wrap_gradients(nodes, counts, pos, self.n_points, self.slot_offset, self.slot_gradient, self.slot_method,
                               self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body,
                               Ro, to, self.P, self.S, self._out, self._grad, self.slot_grad, bool(compute),
                               self.corr, self.corr_body)
