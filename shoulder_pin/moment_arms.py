@@ -13,7 +13,9 @@ and centre from ``data.oMi`` — the linear part of the point's Pinocchio frame 
 The latissimus dorsi's moving points add ``f_j · ∂P_j/∂q_elv · ∂q_elv/∂ω_GH`` (q_elv = the source's
 ``shoulder_elv``). Where the arc is not a shortest path (OpenSim's planar ellipsoid wrap) the envelope
 property fails; there ``paths.corrections`` adds the rest of the exact gradient at the segment's two
-ends, pulling the end's body and, equal and opposite, the obstacle's body (see :func:`point_forces`). Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
+ends, pulling the end's body and, equal and opposite, the obstacle's body (see :func:`point_forces`).
+Where a path's length mixes wrap passes (two or more wrap objects, OpenSim's stale tangent points)
+``paths.extra_forces`` holds the rest, from the reverse pass of :mod:`shoulder_pin.kernels.path_adjoint`. Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
 on request, elbow flexion and pronation–supination. Units: metres (N·m of moment per N of tension).
 The sum runs in the compiled :func:`shoulder_pin.kernels.arms.moment_arms_from_points`.
 """
@@ -69,6 +71,11 @@ def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray
         body = np.concatenate([body, reaction[extra]])
         owner = np.concatenate([owner, owner[extra]])
         rate = np.vstack([rate, np.zeros((int(extra.sum()), 3))])
+    # paths whose length mixes wrap passes: the reverse pass's point forces (rows of their own)
+    if paths.extra_forces and len(paths.extra_forces[0]):
+        xP, xf, xbody, xowner, xrate = paths.extra_forces
+        P, f, rate = np.vstack([P, xP]), np.vstack([f, xf]), np.vstack([rate, xrate])
+        body, owner = np.concatenate([body, xbody]), np.concatenate([owner, xowner])
     out = (P, f, body, owner, rate)
     for a in out:
         a.setflags(write=False)

@@ -252,6 +252,10 @@ class MusclePaths:
             :mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`.
         correction_bodies: per muscle, (k,) the body (index into ``BODIES``) that feels ``−corrections``
             at the same place: the wrap obstacle's (-1 where none).
+        extra_forces: ``(P (K, 3), f (K, 3), body (K,), muscle (K,), moving rate (K, 3))``, the rest of
+            the exact gradient of paths whose length mixes wrap passes (two or more wrap objects, stale
+            points): point forces ``f = ∂L/∂P`` [m/m] at ``P`` on ``body``, from the reverse pass of
+            :mod:`shoulder_pin.kernels.path_adjoint`; empty where there are none.
 
     The per-muscle arrays are read-only views into shared arrays.
     """
@@ -270,6 +274,7 @@ class MusclePaths:
     points_latest: tuple[np.ndarray, ...] = field(repr=False, default=())
     corrections: tuple[np.ndarray, ...] = field(repr=False, default=())
     correction_bodies: tuple[np.ndarray, ...] = field(repr=False, default=())
+    extra_forces: tuple[np.ndarray, ...] = field(repr=False, default=())
 
 
 def _body_frames(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
@@ -534,7 +539,8 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
     nodes = np.fromiter((x for p in paths for x in p), dtype=np.int64, count=sum(counts))
     for x in nodes[nodes >= n_pts].tolist():
         see(x)
-    return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t)
+    return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t, q_elv=q_gh[1],
+                   stale=stale_points)
 
 
 def new_path_workspace(model: Model, mode: str = "opensim"):
@@ -624,25 +630,43 @@ def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim") -> Mu
     counts = ws.counts.tolist()
     nodes = np.concatenate([ws.nodes[m, :c] for m, c in enumerate(counts)])
     return _result(model, plan, nodes, counts, ws.seen, ws.fresh, ws.arc, ws.world_rate, q_gh, dq_dw, R, t,
-                   ws.corr, ws.corr_body)
+                   ws.corr, ws.corr_body, _extra_forces(ws))
+
+
+def _extra_forces(ws) -> tuple[np.ndarray, ...]:
+    """The reverse pass's extra point forces of a workspace's last run, stacked: ``(P (K, 3), f (K, 3),
+    body (K,), muscle (K,), moving rate (K, 3))`` (copies; see :mod:`shoulder_pin.kernels.path_adjoint`)."""
+    k = int(ws.xf_offset[-1])
+    owner = np.repeat(np.arange(ws.n_muscles), np.diff(ws.xf_offset))
+    node = ws.xf_node[:k]
+    rate = np.where((node >= 0)[:, None], ws.world_rate[np.maximum(node, 0)], 0.0) if k else np.zeros((0, 3))
+    return ws.xf_pos[:k].copy(), ws.xf_force[:k].copy(), ws.xf_body[:k].copy(), owner, rate
 
 
 def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, R: np.ndarray,
-                          t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(corr, corr_body)`` per node for paths computed outside a workspace (the numpy engine): the same
-    compiled :func:`shoulder_pin.kernels.paths.wrap_gradients`, on a workspace of the plan kept with it
-    per thread (its buffers are overwritten by every call)."""
+                          t: np.ndarray, q_elv: float, stale: bool) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """``(corr, corr_body, extra forces)`` for paths computed outside a workspace (the numpy engine): the
+    same compiled :func:`shoulder_pin.kernels.paths.wrap_gradients` on a workspace of the plan kept with
+    it per thread (its buffers are overwritten by every call); for paths whose length mixes wrap passes
+    the workspace's own run, whose tape the reverse pass needs (its paths are the numpy engine's to
+    round-off, ``tests/test_kernels_wrap.py``)."""
     from shoulder_pin.kernels.workspace import PathWorkspace, kernel_supports
 
     local = plan.__dict__.get("_gradient_local")
     if local is None:
         local = threading.local()
         object.__setattr__(plan, "_gradient_local", local)
-    ws = getattr(local, "ws", None)
+    spaces = getattr(local, "spaces", None)
+    if spaces is None:
+        spaces = local.spaces = {}
+    ws = spaces.get(stale)
     if ws is None:
-        ws = local.ws = PathWorkspace(plan) if kernel_supports(plan) else False
+        ws = spaces[stale] = PathWorkspace(plan, stale_points=stale) if kernel_supports(plan) else False
     if ws is False:
-        return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64)
+        return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64), ()
+    if ws._any_tape:
+        ws.run(np.ascontiguousarray(R), np.ascontiguousarray(t), q_elv)
+        return ws.corr.copy(), ws.corr_body.copy(), _extra_forces(ws)
     grid = np.zeros((len(counts), ws.nodes.shape[1]), dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     for m, (s, c) in enumerate(zip(starts.tolist(), counts)):
@@ -651,7 +675,7 @@ def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], 
     Ro = np.ascontiguousarray(R[b] @ plan.obstacle_rotation)
     to = np.ascontiguousarray(t[b] + np.einsum("oij,oj->oi", R[b], plan.obstacle_translation))
     ws.gradients(grid, np.asarray(counts, dtype=np.int64), np.ascontiguousarray(seen), Ro, to)
-    return ws.corr.copy(), ws.corr_body.copy()
+    return ws.corr.copy(), ws.corr_body.copy(), ()
 
 
 def _split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -662,11 +686,13 @@ def _split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
 
 def _result(model: Model, plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, fresh: np.ndarray,
             arc: np.ndarray, world_rate: np.ndarray, q_gh: np.ndarray, dq_dw: np.ndarray, R: np.ndarray,
-            t: np.ndarray, corr: np.ndarray | None = None, corr_body: np.ndarray | None = None) -> MusclePaths:
+            t: np.ndarray, corr: np.ndarray | None = None, corr_body: np.ndarray | None = None,
+            extra: tuple = (), *, q_elv: float = 0.0, stale: bool = True) -> MusclePaths:
     """:class:`MusclePaths` from the muscles' final node lists (``nodes``, ``counts``) and node locations;
-    ``corr``/``corr_body`` per node (:func:`_gradient_corrections` when not given)."""
+    ``corr``/``corr_body`` per node and the ``extra`` point forces (:func:`_gradient_corrections` for
+    the paths of ``stale`` points at shoulder_elv ``q_elv`` when not given)."""
     if corr is None or corr_body is None:
-        corr, corr_body = _gradient_corrections(plan, nodes, counts, seen, R, t)
+        corr, corr_body, extra = _gradient_corrections(plan, nodes, counts, seen, R, t, q_elv, stale)
     n_pts, n_mus = len(plan.point_body), len(counts)
     n_slots = int(plan.slot_offset[-1])
     ends = np.cumsum(counts)
@@ -701,7 +727,7 @@ def _result(model: Model, plan: PathPlan, nodes: np.ndarray, counts: list[int], 
     return MusclePaths(lengths, _split(pos, cuts), _split(plan.node_body[nodes], cuts), _split(arcs, seg_cuts),
                        _split(is_arc, seg_cuts), _split(rate, cuts), tuple(wrapped), q_gh, dq_dw, R, t,
                        points_latest=_split(pos_latest, cuts), corrections=_split(corr[nodes], cuts),
-                       correction_bodies=_split(corr_body[nodes], cuts))
+                       correction_bodies=_split(corr_body[nodes], cuts), extra_forces=extra)
 
 
 def muscle_lengths(model: Model, posture: Posture) -> np.ndarray:

@@ -305,8 +305,10 @@ LOADS = {
 
 #: the real-time fill's own kinematics (quaternion → matrix, chain products) differ from Pinocchio's by
 #: ~1e-16; through the path lengths (metres) into the capacities and the cone rows (N per activation, up
-#: to ~3e3) that is a few 1e-12 relative: 1e-11 leaves a margin and still catches any real difference
-FILL_TOL = 1e-11
+#: to ~3e3) that is a few 1e-12 relative, and through the two-wrap paths' exact moment arms (forward mode
+#: along the ~10-100 steps of OpenSim's cylinder iteration) up to ~2e-11: 1e-10 leaves a margin and still
+#: catches any real difference (a wrong row is off by > 1e-3)
+FILL_TOL = 1e-10
 
 
 def _assert_equal_rel(actual, expected, what, tol=FILL_TOL):

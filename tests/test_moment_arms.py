@@ -12,18 +12,13 @@ from shoulder_pin.posture import anatomical_axes
 from shoulder_pin.rhythm import _DSEM
 
 FD_STEP = 1e-6  # [rad]
-#: In the default "opensim" path mode the moment arms equal −dL/dq for every muscle with at most one wrap
-#: object: straight, sphere-wrapped and moving-point paths are envelopes, and OpenSim's planar ellipsoid
-#: wrap gets its exact gradient (shoulder_pin.kernels.wrap_ellipsoid_gradient). The six muscles with two
-#: wrap objects (TeresMajor, Infraspinatus, Subscapularis) keep the envelope formula, which OpenSim's own
-#: computeMomentArm also uses; there the stale tangent points make the length no envelope. In
-#: "shortest" mode every muscle's moment arm equals −dL/dq.
+#: In the default "opensim" path mode the moment arms equal −dL/dq for every muscle: straight,
+#: sphere-wrapped and moving-point paths are envelopes, OpenSim's planar ellipsoid wrap gets its exact
+#: gradient (shoulder_pin.kernels.wrap_ellipsoid_gradient), and the six muscles with two wrap objects
+#: (TeresMajor, Infraspinatus, Subscapularis), whose length mixes wrap passes, the reverse pass over their
+#: wrap evaluations (shoulder_pin.kernels.path_adjoint). In "shortest" mode too.
 MULTI_WRAP = ["TeresMajor", "Infraspinatus_I", "Infraspinatus_S", "Subscapularis_S", "Subscapularis_M",
               "Subscapularis_I"]
-
-
-def _exact_opensim_mode(model):
-    return [n for n in model.muscle_names if n not in MULTI_WRAP]
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +43,35 @@ def _fd_check(model, postures, mode, names):
 
 
 def test_moment_arms_equal_finite_differences_opensim_mode(model, postures):
-    _fd_check(model, postures, "opensim", _exact_opensim_mode(model))
+    _fd_check(model, postures, "opensim", list(model.muscle_names))
+
+
+def test_two_wrap_paths_off_the_rhythm_equal_finite_differences(model):
+    """Girdle and GH perturbed off the rhythm (0.15 rad per axis), where the wraps meet differently."""
+    rng = np.random.default_rng(31)
+    base = model.rhythm_posture(70.0, 40.0, 10.0, elbow_flexion=30.0)
+    v = np.zeros(model.nv)
+    v[:9] = rng.uniform(-0.15, 0.15, 9)
+    p = model.posture_from_q(pin.integrate(model.pin_spherical, base.q, v))
+    _fd_check(model, [p], "opensim", MULTI_WRAP)
+
+
+def test_extra_forces_only_where_the_length_mixes_passes(model, postures):
+    """The reverse pass's point forces belong to the two-wrap muscles (opensim mode) and to none in the
+    "shortest" mode, whose lengths are envelopes; the numpy engine gets the same moment arms."""
+    from shoulder_pin.moment_arms import moment_arms_from_paths
+
+    p = postures[2]
+    paths = compute_paths(model, p)
+    owners = {model.muscle_names[i] for i in np.unique(paths.extra_forces[3])}
+    assert owners and owners <= set(MULTI_WRAP), owners
+    P, f, body, _owner, _rate = paths.extra_forces
+    assert np.all(np.isfinite(P)) and np.all(np.isfinite(f)) and np.all((body >= 0) & (body < 7))
+    shortest = compute_paths(model, p, "shortest")
+    assert not shortest.extra_forces or len(shortest.extra_forces[0]) == 0
+    numpy_paths = compute_paths(model, p, engine="numpy")
+    np.testing.assert_allclose(moment_arms_from_paths(model, p, numpy_paths), moment_arms_from_paths(model, p, paths),
+                               rtol=0, atol=1e-10)
 
 
 def test_moment_arms_equal_finite_differences_shortest_mode_all_muscles(model, postures):
@@ -106,7 +129,7 @@ def test_v6_axial_rotation_moment_arms(model, elevation):
 def test_joint_angle_moment_arms_equal_finite_differences(model, postures):
     from shoulder_pin.posture import posture_from_revolute
 
-    idx = [model.muscle_names.index(n) for n in _exact_opensim_mode(model)]
+    idx = np.arange(model.n_muscles)
     p = postures[1]
     arms = model.moment_arms(p, isb=True)
     q = p.q_revolute

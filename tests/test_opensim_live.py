@@ -79,11 +79,13 @@ def _shoulder_elv_moment_arms(model, posture):
 def test_shoulder_elv_moment_arms_match_opensim(model):
     """Moment arms about shoulder_elv against OpenSim on new assembled states.
 
-    * Against −dL/dq of OpenSim's own lengths (central differences, 1e-6 rad): every muscle with at most
-      one wrap object that is not an ellipsoid (straight, sphere-wrapped, moving-point) within 1e-6 m;
-      ellipsoid-wrapped ones, by the exact gradient of :mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`,
-      within 3e-5 m (our lengths differ from OpenSim's by up to ~0.01 mm, and so do their slopes), where
-      OpenSim's own ``computeMomentArm`` (the envelope formula) is more than ten times further off.
+    * Against −dL/dq of OpenSim's own lengths (central differences, 1e-6 rad): every muscle that wraps
+      no ellipsoid (straight, sphere/cylinder-wrapped, moving-point, and the Subscapularis' two-wrap
+      paths through the reverse pass of :mod:`shoulder_pin.kernels.path_adjoint`) within 1e-6 m;
+      ellipsoid-wrapped ones (one wrap object: :mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`; two:
+      the reverse pass), within 5e-5 m (our lengths differ from OpenSim's by up to ~0.01 mm, and so do
+      their slopes), where OpenSim's own ``computeMomentArm`` (the envelope formula) is more than ten
+      times further off (~13 mm for Infraspinatus_I).
     * Against OpenSim's ``computeMomentArm``: equal for most muscles (median ≤ 1e-6 m over all); the
       latissimus dorsi are the exception, because OpenSim's ``computeMomentArm`` differs from −dL/dq of its
       own length for moving path points (by 3–4 mm here: asserted > 1 mm, so a fix in OpenSim shows up).
@@ -91,9 +93,8 @@ def test_shoulder_elv_moment_arms_match_opensim(model):
     tool = _tool()
     om, state = tool.load_model(SETH_OSIM)
     coord = om.getCoordinateSet().get("shoulder_elv")
-    on_ellipsoid = [len(m.wraps) == 1 and model.obstacles[m.wraps[0].obstacle].kind == "ellipsoid"
-                    for m in model.muscles]
-    idx = [i for i, m in enumerate(model.muscles) if len(m.wraps) == 0 or (len(m.wraps) == 1 and not on_ellipsoid[i])]
+    on_ellipsoid = [any(model.obstacles[w.obstacle].kind == "ellipsoid" for w in m.wraps) for m in model.muscles]
+    idx = [i for i in range(model.n_muscles) if not on_ellipsoid[i]]
     ell = np.flatnonzero(on_ellipsoid)
     ld = [model.muscle_index(n) for n in ("LatissimusDorsi_S", "LatissimusDorsi_I")]
     ms = om.getMuscles()
@@ -120,7 +121,7 @@ def test_shoulder_elv_moment_arms_match_opensim(model):
     # ellipsoid wraps: our exact gradient against OpenSim's own -dL/dq; the ~1e-5 m left is the slope of
     # the ≤ 0.01 mm length differences (test_unseen_postures_match_opensim). OpenSim's computeMomentArm
     # (the envelope) is off by far more.
-    assert ell_err <= 3e-5, ell_err
+    assert ell_err <= 5e-5, ell_err  # measured 3.0e-5 (Infraspinatus_I, two wraps), 1.4e-5 with one
     assert ell_cma_gap > 10 * ell_err, (ell_cma_gap, ell_err)
     print(f"ellipsoid wraps vs OpenSim -dL/dq: ours {ell_err:.1e} m, computeMomentArm {ell_cma_gap:.1e} m")
     assert np.median(np.concatenate(cma_err)) <= 1e-6

@@ -41,11 +41,17 @@ def _unit_segment(pos, a, b, n_pts, e):
 @njit(cache=True)
 def _add_point_force(pos, x, body, f0, f1, f2, joint_centre, joint_child, m, torque, subtree):
     """Add ``f = ∂L/∂x`` at node ``x`` moving with ``body`` to every joint it is distal to."""
+    _add_force_at(pos[x, 0], pos[x, 1], pos[x, 2], body, f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
+
+
+@njit(cache=True)
+def _add_force_at(x0, x1, x2, body, f0, f1, f2, joint_centre, joint_child, m, torque, subtree):
+    """Add ``f = ∂L/∂x`` at the point ``x`` moving with ``body`` to every joint it is distal to."""
     for J in range(joint_child.shape[0]):
         if body >= joint_child[J]:
-            r0 = pos[x, 0] - joint_centre[J, 0]
-            r1 = pos[x, 1] - joint_centre[J, 1]
-            r2 = pos[x, 2] - joint_centre[J, 2]
+            r0 = x0 - joint_centre[J, 0]
+            r1 = x1 - joint_centre[J, 1]
+            r2 = x2 - joint_centre[J, 2]
             torque[J, 0] += r1 * f2 - r2 * f1
             torque[J, 1] += r2 * f0 - r0 * f2
             torque[J, 2] += r0 * f1 - r1 * f0
@@ -56,8 +62,9 @@ def _add_point_force(pos, x, body, f0, f1, f2, joint_centre, joint_child, m, tor
 
 
 @njit(cache=True)
-def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, joint_rotation, joint_centre,
-                joint_child, forearm_axes, dqelv_domega, torque, e_prev, e_next, arms, subtree):
+def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_offset, xf_body, xf_node,
+                xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, torque,
+                e_prev, e_next, arms, subtree):
     """Fill ``arms`` (11, m) [m] and ``subtree`` (3, 3, m): per ball joint, the force [N per N of tension]
     a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
 
@@ -67,6 +74,8 @@ def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_bod
     pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``corr`` (N, 3),
     ``corr_body`` (N,): the exact-gradient corrections of :func:`shoulder_pin.kernels.paths.wrap_gradients`
     (added to node ``x``'s ``f`` on its body, subtracted on body ``corr_body[x]`` at the same place).
+    ``xf_*``: the extra point forces of :func:`shoulder_pin.kernels.path_adjoint.path_adjoints` (paths
+    whose length mixes wrap passes), muscle ``m``'s rows ``xf_offset[m]:xf_offset[m + 1]``.
     ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
     """
     n_joints = joint_child.shape[0]
@@ -95,6 +104,13 @@ def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_bod
                 moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
             _add_point_force(pos, x, node_body[x], f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
             e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
+        for k in range(xf_offset[m], xf_offset[m + 1]):
+            f0, f1, f2 = xf_force[k, 0], xf_force[k, 1], xf_force[k, 2]
+            x = xf_node[k]
+            if x >= 0:
+                moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
+            _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], xf_body[k], f0, f1, f2, joint_centre, joint_child,
+                          m, torque, subtree)
         for J in range(n_joints):
             for i in range(3):
                 local = (joint_rotation[J, 0, i] * torque[J, 0] + joint_rotation[J, 1, i] * torque[J, 1]

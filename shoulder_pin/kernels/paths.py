@@ -44,9 +44,11 @@ def _remove_pair(nodes, cnt, first):
 
 
 @njit(cache=True)
-def _see(x, fresh, seen, is_seen):
+def _see(x, fresh, seen, is_seen, version):
+    """OpenSim's first read of node ``x``: its location (and the tape entry that made it) is kept."""
     if not is_seen[x]:
         seen[x, 0], seen[x, 1], seen[x, 2] = fresh[x, 0], fresh[x, 1], fresh[x, 2]
+        version[x, 1] = version[x, 0]
         is_seen[x] = True
 
 
@@ -88,7 +90,8 @@ def assemble_paths(R, t, q_elv,
                    obstacle_body, obstacle_rotation, obstacle_translation,
                    stale, pass_tol, max_passes, slot_gradient,
                    world_rate, fresh, seen, is_seen, arc, Ro, to, order, results, P, S, out, best_out,
-                   nodes, counts, lengths, grad, slot_grad):
+                   nodes, counts, lengths, grad, slot_grad,
+                   tape_muscle, version, arc_version, tape, tape_ends, tape_offset):
     """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
 
     Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
@@ -101,6 +104,14 @@ def assemble_paths(R, t, q_elv,
     :func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`, which also gives the
     exact length gradient: ``slot_grad`` (G, 7) receives it for the chosen segment (``grad`` (7,):
     scratch; ``slot_grad[g, 6]`` 1.0 where given).
+
+    The tape, for the muscles flagged in ``tape_muscle`` (paths whose length mixes passes, see
+    :mod:`shoulder_pin.kernels.path_adjoint`): every wrap evaluation a pass keeps is entry ``e`` of
+    ``tape`` (E, 5) ``[slot, a, b, version of a, version of b]`` (the segment's end nodes and the entries
+    that made their locations; -1: a path point) with its end points in the obstacle frame in
+    ``tape_ends`` (E, 6); muscle ``m``'s entries are ``tape_offset[m]:tape_offset[m + 1]``.
+    ``version`` (N, 2): the entry behind each node's ``fresh`` (column 0) and ``seen`` (column 1)
+    location; ``arc_version`` (G,): the entry behind ``arc``.
     """
     n_pts = point_body.shape[0]
     n_nodes = fresh.shape[0]
@@ -132,6 +143,9 @@ def assemble_paths(R, t, q_elv,
         is_seen[k] = True
     for x in range(n_pts, n_nodes):
         is_seen[x] = not stale
+    for x in range(n_nodes):
+        version[x, 0] = version[x, 1] = -1
+    n_tape = 0
     # obstacle frames in the thorax: x_thorax = to + Ro x_obstacle
     for o in range(obstacle_body.shape[0]):
         b = obstacle_body[o]
@@ -152,6 +166,7 @@ def assemble_paths(R, t, q_elv,
         mn = nodes[m]
         for j in range(cnt):
             mn[j] = muscle_points[p0 + j]
+        tape_offset[m] = n_tape
         g0 = slot_offset[m]
         n_wraps = slot_offset[m + 1] - g0
         for w in range(n_wraps):
@@ -201,8 +216,8 @@ def assemble_paths(R, t, q_elv,
                     change = (_dist(A[0], A[1], A[2], best_out[7], best_out[8], best_out[9]) + out[6]
                               + _dist(best_out[10], best_out[11], best_out[12], B[0], B[1], B[2])
                               - _dist(A[0], A[1], A[2], B[0], B[1], B[2]))
-                    _see(a, fresh, seen, is_seen)
-                    _see(b, fresh, seen, is_seen)
+                    _see(a, fresh, seen, is_seen, version)
+                    _see(b, fresh, seen, is_seen, version)
                     if change < min_change:
                         best_j, min_change = j, change
                         for i in range(6):
@@ -210,13 +225,26 @@ def assemble_paths(R, t, q_elv,
                         best_out[6] = out[6]
                 results[pos] = code
                 if best_j >= 0:
+                    if tape_muscle[m]:
+                        a, b = mn[best_j - 1], mn[best_j]
+                        tape[n_tape, 0], tape[n_tape, 1], tape[n_tape, 2] = g, a, b
+                        tape[n_tape, 3], tape[n_tape, 4] = version[a, 0], version[b, 0]
+                        for i in range(3):
+                            tape_ends[n_tape, i] = ((fresh[a, 0] - to[ob, 0]) * Ro[ob, 0, i]
+                                                    + (fresh[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                                                    + (fresh[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
+                            tape_ends[n_tape, 3 + i] = ((fresh[b, 0] - to[ob, 0]) * Ro[ob, 0, i]
+                                                        + (fresh[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                                                        + (fresh[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
+                        version[w1, 0] = version[w1 + 1, 0] = arc_version[g] = n_tape
+                        n_tape += 1
                     for i in range(3):
                         fresh[w1, i] = best_out[i]
                         fresh[w1 + 1, i] = best_out[3 + i]
                     arc[g] = best_out[6]
                     if not stale:
-                        _see_again(w1, fresh, seen)
-                        _see_again(w1 + 1, fresh, seen)
+                        _see_again(w1, fresh, seen, version)
+                        _see_again(w1 + 1, fresh, seen, version)
                     for k in range(cnt - 1, best_j - 1, -1):  # insert w1, w1 + 1 before position best_j
                         mn[k + 2] = mn[k]
                     mn[best_j], mn[best_j + 1] = w1, w1 + 1
@@ -225,7 +253,7 @@ def assemble_paths(R, t, q_elv,
                 break
             # end of pass: OpenSim's calcPathLength (reads every node), convergence, order swap
             for j in range(cnt):
-                _see(mn[j], fresh, seen, is_seen)
+                _see(mn[j], fresh, seen, is_seen, version)
             length = _path_length(mn, cnt, n_pts, seen, arc)
             converged = abs(length - last_len) < pass_tol
             last_len = length
@@ -236,17 +264,19 @@ def assemble_paths(R, t, q_elv,
                 break
         for j in range(cnt):
             if mn[j] >= n_pts:
-                _see(mn[j], fresh, seen, is_seen)
+                _see(mn[j], fresh, seen, is_seen, version)
         counts[m] = cnt
         lengths[m] = _path_length(mn, cnt, n_pts, seen, arc) if cnt > 1 else 0.0
         if not math.isfinite(lengths[m]):
             return NOT_FINITE
+    tape_offset[n_mus] = n_tape
     return OK
 
 
 @njit(cache=True)
-def _see_again(x, fresh, seen):
+def _see_again(x, fresh, seen, version):
     seen[x, 0], seen[x, 1], seen[x, 2] = fresh[x, 0], fresh[x, 1], fresh[x, 2]
+    version[x, 1] = version[x, 0]
 
 
 @njit(cache=True)

@@ -13,6 +13,7 @@ import numpy as np
 
 from shoulder_pin.errors import WrappingError
 from shoulder_pin.kernels import arms as _arms
+from shoulder_pin.kernels import path_adjoint as _adjoint
 from shoulder_pin.kernels import paths as _paths
 
 __all__ = ["PathWorkspace", "kernel_supports"]
@@ -85,6 +86,23 @@ class PathWorkspace:
         self.slot_gradient = (single & (self.slot_kind == _paths.KIND_ELLIPSOID)
                               & (self.slot_method != _ELLIPSOID_GEODESIC)).astype(np.bool_)
         self.slot_grad = np.zeros((max(n_slots, 1), 7))
+        # paths whose length mixes wrap passes (OpenSim's stale tangent points, two or more wraps): the tape
+        # of their wrap evaluations and the reverse pass's extra point forces (shoulder_pin.kernels.path_adjoint)
+        has_vjp = ~((self.slot_kind == _paths.KIND_ELLIPSOID) & (self.slot_method == _ELLIPSOID_GEODESIC))
+        self.tape_muscle = np.array([self.stale and k > 1 and bool(has_vjp[g:g + k].all())
+                                     for g, k in zip(self.slot_offset[:-1], n_wraps)], dtype=np.bool_)
+        n_tape = max(int(sum(self.max_passes * k for k, t in zip(n_wraps, self.tape_muscle) if t)), 1)
+        self.version = np.full((len(self.fresh), 2), -1, dtype=np.int64)
+        self.arc_version = np.full(max(n_slots, 1), -1, dtype=np.int64)
+        self.tape = np.zeros((n_tape, 5), dtype=np.int64)
+        self.tape_ends = np.zeros((n_tape, 6))
+        self.tape_offset = np.zeros(n_mus + 1, dtype=np.int64)
+        self._adj, self._tb, self._vb = np.zeros((n_tape, 7)), np.zeros(3), np.zeros(3)
+        self.xf_offset = np.zeros(n_mus + 1, dtype=np.int64)
+        self.xf_body = np.zeros(4 * n_tape, dtype=np.int64)
+        self.xf_node = np.zeros(4 * n_tape, dtype=np.int64)
+        self.xf_pos, self.xf_force = np.zeros((4 * n_tape, 3)), np.zeros((4 * n_tape, 3))
+        self._any_tape = bool(self.tape_muscle.any())
         self._grad, self._out = np.zeros(7), np.zeros(7)
         self.arms = np.zeros((11, n_mus))
         self.subtree = np.zeros((3, 3, n_mus))
@@ -102,10 +120,18 @@ class PathWorkspace:
             self.stale, self.pass_tol, self.max_passes, self.slot_gradient,
             self.world_rate, self.fresh, self.seen, self.is_seen, self.arc, self.Ro, self.to, self.order,
             self.results, self.P, self.S, self.out, self.best, self.nodes, self.counts, self.lengths,
-            self._grad, self.slot_grad)
+            self._grad, self.slot_grad, self.tape_muscle, self.version, self.arc_version, self.tape, self.tape_ends,
+            self.tape_offset)
         if status != _paths.OK:
             raise WrappingError("muscle path points or lengths are not finite at this posture")
         self.gradients(self.nodes, self.counts, self.seen, self.Ro, self.to, compute=False)
+        if self._any_tape:
+            _adjoint.path_adjoints(
+                self.nodes, self.counts, self.seen, self.n_points, self.node_body, self.tape_muscle, self.tape,
+                self.tape_ends, self.tape_offset, self.version, self.arc_version, self.slot_kind, self.slot_method,
+                self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body, self.Ro, self.to,
+                self._adj, self._tb, self._vb, self.out, self._grad, self.xf_offset, self.xf_body, self.xf_node,
+                self.xf_pos, self.xf_force)
         return self.lengths
 
     def gradients(self, nodes: np.ndarray, counts: np.ndarray, pos: np.ndarray, Ro: np.ndarray, to: np.ndarray,
@@ -123,7 +149,8 @@ class PathWorkspace:
                     forearm_axes: np.ndarray, dqelv_domega: np.ndarray) -> np.ndarray:
         """Moment arms (11, m) [m] of the last :meth:`run` (see :func:`shoulder_pin.kernels.arms.moment_arms`)."""
         _arms.moment_arms(self.nodes, self.counts, self.seen, self.node_body, self.n_points, self.world_rate,
-                          self.corr, self.corr_body, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
+                          self.corr, self.corr_body, self.xf_offset, self.xf_body, self.xf_node, self.xf_pos,
+                          self.xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
                           self._torque, self._e0, self._e1, self.arms, self.subtree)
         return self.arms
 

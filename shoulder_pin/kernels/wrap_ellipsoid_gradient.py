@@ -81,7 +81,7 @@ from shoulder_pin.kernels.wrap_ellipsoid import (
     ellipsoid_wrap,
 )
 
-__all__ = ["QUAD_POINTS", "ellipsoid_wrap_gradient"]
+__all__ = ["QUAD_POINTS", "ellipsoid_wrap_gradient", "ellipsoid_wrap_vjp"]
 
 #: Gauss-Legendre points of the plane-variation integral
 QUAD_POINTS = 24
@@ -290,6 +290,28 @@ def ellipsoid_wrap_gradient(p, s, radii, axis, sign, method, out, grad):
 
     Returns the wrap's code, as ``ellipsoid_wrap``.
     """
+    return _ellipsoid_adjoint(p, s, radii, axis, sign, method, out, grad, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ellipsoid_wrap_vjp(p, s, radii, axis, sign, method, out, grad, t1b, t2b, arcb):
+    """Vector–Jacobian product of the wrap's outputs: ``grad[0:3]`` = ``d(t1b . t1 + t2b . t2 + arcb arc)/dp``
+    and ``grad[3:6]`` the same for ``s`` (ellipsoid frame; cotangents ``t1b``, ``t2b`` (3,), ``arcb``).
+
+    The arc is ``l - |p - t1| - |s - t2|``, so ``d arc = dl - e1 . (dp - dt1) - e2 . (ds - dt2)``: the
+    length's adjoint (scaled by ``arcb``) plus the tangent points' own motion, each by the implicit
+    derivative of ``t`` on the surface, in the plane and seen tangentially from its end point (as the
+    corner terms), which reaches the end points directly and through the plane. Other arguments and
+    ``grad[6]`` as :func:`ellipsoid_wrap_gradient`; returns the wrap's code.
+    """
+    return _ellipsoid_adjoint(p, s, radii, axis, sign, method, out, grad, False,
+                              t1b[0], t1b[1], t1b[2], t2b[0], t2b[1], t2b[2], arcb)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _ellipsoid_adjoint(p, s, radii, axis, sign, method, out, grad, of_length, tb0, tb1, tb2, vb0, vb1, vb2, ab):
+    """The reverse pass of :func:`ellipsoid_wrap_gradient` (``of_length``: the gradient of ``l``) and of
+    :func:`ellipsoid_wrap_vjp` (else: the product with the cotangents ``tb``, ``vb``, ``ab``)."""
     for i in range(7):
         grad[i] = 0.0
     if method == GEODESIC:
@@ -320,9 +342,17 @@ def ellipsoid_wrap_gradient(p, s, radii, axis, sign, method, out, grad):
     # 1. in the plane
     e0, e1, e2 = _unit(X10 - T0, X11 - T1, X12 - T2)
     f0, f1, f2 = _unit(X20 - V0, X21 - V1, X22 - V2)
+    if of_length:  # dl = e1 . dX1 + e2 . dX2 with the plane fixed
+        wt0 = wt1 = wt2 = wv0 = wv1 = wv2 = 0.0
+        ab = 1.0
+    else:  # arc = l - |X1 - T| - |X2 - V|: the in-plane terms cancel; T and V move with their cotangents
+        wt0, wt1, wt2 = tb0 + ab * e0, tb1 + ab * e1, tb2 + ab * e2
+        wv0, wv1, wv2 = vb0 + ab * f0, vb1 + ab * f1, vb2 + ab * f2
+        e0 = e1 = e2 = f0 = f1 = f2 = 0.0
     # 2. the plane (n, h): dl = G_h dh + G_n . dn, h = n . c
     gh, gn0, gn1, gn2 = _plane_adjoint(a0, a1, a2, n0, n1, n2, C0, C1, C2, A, B, E10, E11, E12, E20, E21, E22,
                                        start, span)
+    gh, gn0, gn1, gn2 = ab * gh, ab * gn0, ab * gn1, ab * gn2
     nb0, nb1, nb2 = gn0 + gh * c0, gn1 + gh * c1, gn2 + gh * c2
     cb0, cb1, cb2 = gh * n0, gh * n1, gh * n2
     # 2b. corners: where the arc leaves a tangent point against the straight part's direction (OpenSim's
@@ -344,6 +374,13 @@ def ellipsoid_wrap_gradient(p, s, radii, axis, sign, method, out, grad):
         else:
             w0, w1, w2 = t0 - v0, t1 - v1, t2 - v2
         if not _norm(w0, w1, w2) > 1e-9:
+            w0 = w1 = w2 = 0.0
+        # the tangent point's cotangent: the corner's (scaled) plus its own (zero for l)
+        if end == 0:
+            w0, w1, w2 = ab * w0 + wt0, ab * w1 + wt1, ab * w2 + wt2
+        else:
+            w0, w1, w2 = ab * w0 + wv0, ab * w1 + wv1, ab * w2 + wv2
+        if not _norm(w0, w1, w2) > 0.0:
             continue
         # Y on the surface, in the plane, seen tangentially from X: F(Y; X, n, h) = 0
         r10, r11, r12 = 2.0 * Y0 / (a0 * a0), 2.0 * Y1 / (a1 * a1), 2.0 * Y2 / (a2 * a2)

@@ -71,6 +71,7 @@ _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}  # numpy error
 _jit = numba.njit(**_OPTIONS)
 #: the scalar cores are inlined into their array wrappers (one function, no status check / refcounting)
 _jit_inline = numba.njit(inline="always", **_OPTIONS)
+_jit_inline_helper = _jit_inline
 #: the public kernels are compiled eagerly (at import, or loaded from the cache) for these types
 _SPHERE_SIG = "int64(float64[:], float64[:], float64, int64, int64, float64[:])"
 _CYLINDER_SIG = "int64(float64[:], float64[:], float64, float64, int64, int64, int64, float64[:])"
@@ -122,6 +123,18 @@ def _dsign(x):
 @_jit
 def _clip1(x):
     return min(max(x, -1.0), 1.0)
+
+
+# 6-wide forward-mode derivatives (d/d(p, s) of one scalar) as tuples, for the cylinder's Jacobian
+#: the zero derivative
+ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@_jit_inline_helper
+def lin6(a, X, b, Y):
+    """``a X + b Y`` for 6-wide derivatives ``X``, ``Y``."""
+    return (a * X[0] + b * Y[0], a * X[1] + b * Y[1], a * X[2] + b * Y[2],
+            a * X[3] + b * Y[3], a * X[4] + b * Y[4], a * X[5] + b * Y[5])
 
 
 # ------------------------------------------------------------------------------------------ sphere
@@ -245,7 +258,9 @@ def _cyl_tangents(x0, x1, rho, r):
 
 @_jit
 def _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far):
-    """``wrapping._slide`` for one segment: OpenSim's tangent heights ``z1``, ``z2``."""
+    """``wrapping._slide`` for one segment: OpenSim's tangent heights ``z1``, ``z2``, and the choices
+    made on the way (for :func:`shoulder_pin.kernels.wrap_jacobian`): whether the apex is the ``+r v``
+    candidate, and whether each height is the plane's (else the end point's own)."""
     f = rp / (rp + rs)
     m0, m1, m2 = p0 + f * (s0 - p0), p1 + f * (s1 - p1), p2 + f * (s2 - p2)
     x0, x1, x2 = _unit(p0, p1, p2 - m2)  # axis point (0, 0, m2)
@@ -257,7 +272,8 @@ def _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far):
     d1 = (e0 * e0 + e1 * e1) + e2 * e2
     e0, e1, e2 = m0 + r * v0, m1 + r * v1, m2 - (m2 - r * v2)  # mpt - apex candidate 2
     d2 = (e0 * e0 + e1 * e1) + e2 * e2
-    if (d1 < d2) != far:
+    apex_plus = (d1 < d2) != far
+    if apex_plus:
         a0, a1, a2 = r * v0, r * v1, m2 + r * v2
     else:
         a0, a1, a2 = -(r * v0), -(r * v1), m2 - r * v2
@@ -285,7 +301,7 @@ def _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far):
         acc2 = ok2 and abs(z2p - zp) < abs(zq - zp)
     else:
         acc2 = ok2 and zp != zq
-    return (z1p if acc1 else zp), (z2p if acc2 else zq)
+    return (z1p if acc1 else zp), (z2p if acc2 else zq), apex_plus, acc1, acc2
 
 
 @_jit
@@ -307,14 +323,15 @@ def _off_tangent(ca, cb):
 
 
 @_jit
-def _slid_height(z, x0, x1, x2, o0, o1, q0, q1, w0, w1, w2):
+def _slid_height(z, x0, x1, x2, o0, o1, q0, q1, w0, w1, w2, tangent, dz, dx2, do0, do1, dg0, dg1, dw2):
     """One tangent point's step of the iteration (OpenSim's ``_adjust_tangent_point``): its height ``z``
-    after the 0.1 deg test, and whether it moved.
+    after the 0.1 deg test, whether it moved, and (``tangent``) the height's 6-wide derivative.
 
     ``x``: the path's end point; ``(o0, o1)``: the tangent point's horizontal offset from it; ``(q0, q1)``:
     the tangent point's horizontal position; ``w``: the neighbouring spiral point. If the angles of
     ``x → t`` and ``t → w`` with the axis differ by more than 0.1 deg, ``t`` slides 1.5 times the way to
-    the point of its axis-parallel line closest to the line ``x w``.
+    the point of its axis-parallel line closest to the line ``x w``. ``dz``, ``dx2``, ``do``, ``dw2`` and
+    ``dg = d(w - x)`` (horizontal): the inputs' derivatives (forward mode, the test's outcome held fixed).
     """
     d2 = z - x2
     nn = math.sqrt(o0 * o0 + o1 * o1 + d2 * d2)
@@ -327,19 +344,32 @@ def _slid_height(z, x0, x1, x2, o0, o1, q0, q1, w0, w1, w2):
         gg = g0 * g0 + g1 * g1
         if gg > 0.0:
             u = (o0 * g0 + o1 * g1) / gg
-            return z + 1.5 * (x2 + u * (w2 - x2) - z), True
-    return z, False
+            dzn = dz
+            if tangent:  # z' = z + 1.5 (x2 + u (w2 - x2) - z), u = (o . g) / (g . g)
+                du = lin6(g0 / gg, do0, g1 / gg, do1)
+                du = lin6(1.0, du, (o0 - 2.0 * u * g0) / gg, dg0)
+                du = lin6(1.0, du, (o1 - 2.0 * u * g1) / gg, dg1)
+                dzn = lin6(-0.5, dz, 1.5 * (1.0 - u), dx2)
+                dzn = lin6(1.0, dzn, 1.5 * (w2 - x2), du)
+                dzn = lin6(1.0, dzn, 1.5 * u, dw2)
+            return z + 1.5 * (x2 + u * (w2 - x2) - z), True, dzn
+    return z, False, dz
 
 
 @_jit
-def _iterate(p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk):
-    """``wrapping._iterate_tangency`` for one segment (a literal port): the iterated ``z1``, ``z2``.
+def _iterate(p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk,
+             tangent, dp0, dp1, dp2, ds0, ds1, ds2, da0, da1, db0, db1, dsw, dza, dzb):
+    """``wrapping._iterate_tangency`` for one segment (a literal port): the iterated ``z1``, ``z2`` and,
+    with ``tangent``, their 6-wide derivatives (the ``d*`` arguments are the inputs' derivatives; forward
+    mode through every step, the step counts and tests held fixed; :data:`ZERO6` where unused).
 
     The only change is that the 0.1 deg tangency test is :func:`_off_tangent` (same answers, fewer acos).
     """
     x = rk * sw
     d0, d1 = a0 - p0, a1 - p1
     e0, e1 = b0 - s0, b1 - s1
+    dd0, dd1, de0, de1 = lin6(1.0, da0, -1.0, dp0), lin6(1.0, da1, -1.0, dp1), lin6(1.0, db0, -1.0, ds0), lin6(1.0, db1, -1.0, ds1)
+    dg0 = dg1 = dw2 = dax = ZERO6
     for _ in range(_ROUNDS):
         axial = zb - za
         n = np.floor(math.sqrt(x * x + axial * axial) / _STEP)
@@ -350,26 +380,45 @@ def _iterate(p0, p1, p2, s0, s1, s2, a0, a1, b0, b1, sw, za, zb, rk):
         ang = sw * t
         c, sn = math.cos(ang), math.sin(ang)
         w0, w1, w2 = c * a0 - sn * a1, sn * a0 + c * a1, za + t * axial
-        za_new, moved1 = _slid_height(za, p0, p1, p2, d0, d1, a0, a1, w0, w1, w2)
+        if tangent:  # w = Rot(ang) a: dw = Rot(ang) da + dang (-w1, w0)
+            dax = lin6(1.0, dzb, -1.0, dza)
+            dg0 = lin6(1.0, lin6(c, da0, -sn, da1), -w1 * t, dsw)
+            dg0 = lin6(1.0, dg0, -1.0, dp0)
+            dg1 = lin6(1.0, lin6(sn, da0, c, da1), w0 * t, dsw)
+            dg1 = lin6(1.0, dg1, -1.0, dp1)
+            dw2 = lin6(1.0, dza, t, dax)
+        za_new, moved1, dza_new = _slid_height(za, p0, p1, p2, d0, d1, a0, a1, w0, w1, w2,
+                                               tangent, dza, dp2, dd0, dd1, dg0, dg1, dw2)
         # t2 against the spiral point at 1 - t (from the moved t1 and the old axial distance)
         ang = sw * (1.0 - t)
         c, sn = math.cos(ang), math.sin(ang)
         w0, w1, w2 = c * a0 - sn * a1, sn * a0 + c * a1, za_new + (1.0 - t) * axial
-        zb, moved2 = _slid_height(zb, s0, s1, s2, e0, e1, b0, b1, w0, w1, w2)
+        if tangent:
+            dg0 = lin6(1.0, lin6(c, da0, -sn, da1), -w1 * (1.0 - t), dsw)
+            dg0 = lin6(1.0, dg0, -1.0, ds0)
+            dg1 = lin6(1.0, lin6(sn, da0, c, da1), w0 * (1.0 - t), dsw)
+            dg1 = lin6(1.0, dg1, -1.0, ds1)
+            dw2 = lin6(1.0, dza_new, 1.0 - t, dax)
+        zb, moved2, dzb = _slid_height(zb, s0, s1, s2, e0, e1, b0, b1, w0, w1, w2,
+                                       tangent, dzb, ds2, de0, de1, dg0, dg1, dw2)
         moved = moved1 or moved2
-        za = za_new
+        za, dza = za_new, dza_new
         if not moved:
             break
-    return za, zb
+    return za, zb, dza, dzb
 
 
 @_jit_inline
-def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
-    """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)``."""
-    nw = (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+def _cylinder_select(p0, p1, p2, s0, s1, s2, r, axis, sign):
+    """The cylinder's discrete choices: ``(code, q1 (2), q2 (2), far, long_wrap, rp, rs)``.
+
+    ``code`` is INSIDE or NO_WRAP where the segment does not wrap (the rest then unused), else
+    MANDATORY/WRAPPED; ``q1``, ``q2`` the tangent points' xy; ``far`` OpenSim's far-side flag for the
+    apex, ``long_wrap`` its signed long-wrap rule; ``rp``, ``rs`` the end points' distances from the axis.
+    """
     rp, rs = math.hypot(p0, p1), math.hypot(s0, s1)
     if rp < r or rs < r:
-        return (INSIDE, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+        return INSIDE, 0.0, 0.0, 0.0, 0.0, False, False, rp, rs
     # closest approach of the line to the axis; a line parallel to the axis never cuts (it still wraps
     # with a quadrant when both points are off the active side, as in the reference)
     d0, d1, d2 = s0 - p0, s1 - p1, s2 - p2
@@ -382,14 +431,14 @@ def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
         cuts = n0 * n0 + n1 * n1 < r * r and t12 > 0.0 and t12 < 1.0
     if sign == 0:
         if not cuts:
-            return nw
+            return NO_WRAP, 0.0, 0.0, 0.0, 0.0, False, False, rp, rs
         mandatory = True
     else:
         sp, ss = _dsign(_comp(p0, p1, p2, axis)), _dsign(_comp(s0, s1, s2, axis))
         on = sp == sign or ss == sign
         alt = sp != ss and _dsign(_comp(n0, n1, n2, axis)) != sign
         if on and not cuts and not alt:
-            return nw
+            return NO_WRAP, 0.0, 0.0, 0.0, 0.0, False, False, rp, rs
         mandatory = on and cuts
     a0, a1, b0, b1 = _cyl_tangents(p0, p1, rp, r)  # r1a, r1b (z = 0)
     c0, c1, e0, e1 = _cyl_tangents(s0, s1, rs, r)  # r2a, r2b
@@ -429,7 +478,19 @@ def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
         long_wrap = _dot(x0 + y0, x1 + y1, 0.0, ((x0 - p0) + y0) - s0, ((x1 - p1) + y1) - s1, 0.0) < 0.0
     q10, q11 = (a0, a1) if first_a else (b0, b1)
     q20, q21 = (c0, c1) if second_a else (e0, e1)
-    z1, z2 = _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far)
+    return (MANDATORY if mandatory else WRAPPED), q10, q11, q20, q21, far, long_wrap, rp, rs
+
+
+@_jit_inline
+def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
+    """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)``."""
+    nw = (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+    code, q10, q11, q20, q21, far, long_wrap, rp, rs = _cylinder_select(p0, p1, p2, s0, s1, s2, r, axis, sign)
+    if code == INSIDE:
+        return (INSIDE, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+    if code == NO_WRAP:
+        return nw
+    z1, z2, _apex, _acc1, _acc2 = _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far)
     half = 0.5 * length
     if (z1 < -half or z1 > half) and (z2 < -half or z2 > half):
         return nw  # OpenSim: both tangent points beyond the end caps (the code stays "no wrap")
@@ -437,7 +498,9 @@ def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
     sweep = -(_TWO_PI - ths) if long_wrap else ths
     theta = abs(sweep)
     if method == ITERATED:
-        z1, z2 = _iterate(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, sweep, z1, z2, r)
+        z1, z2, _dz1, _dz2 = _iterate(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, sweep, z1, z2, r,
+                                      False, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6,
+                                      ZERO6, ZERO6, ZERO6)
     elif method == GEODESIC:  # unrolled cylinder: the path is straight in (arc length, z)
         l1 = math.sqrt(max(rp * rp - r * r, 0.0))
         H = l1 + r * theta + math.sqrt(max(rs * rs - r * r, 0.0))
@@ -447,8 +510,7 @@ def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
             z2 = p2 + dz * (l1 + r * theta) / H
         else:
             z1, z2 = p2, s2
-    return (MANDATORY if mandatory else WRAPPED, q10, q11, 0.0 + z1, q20, q21, 0.0 + z2,
-            math.hypot(r * theta, z2 - z1), sweep)
+    return (code, q10, q11, 0.0 + z1, q20, q21, 0.0 + z2, math.hypot(r * theta, z2 - z1), sweep)
 
 
 @numba.njit(_CYLINDER_SIG, **_OPTIONS)
