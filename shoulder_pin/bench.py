@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numba
 import numpy as np
 
 from shoulder_pin.loads import HandLoad
@@ -38,8 +39,12 @@ def machine_info() -> dict[str, Any]:
                     break
     except OSError:
         pass
+    from shoulder_pin.kernels.workspace import parallel_available
+
+    threads = numba.get_num_threads() if parallel_available() else 1
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-            "platform": platform.platform()}
+            "platform": platform.platform(), "path_threads": threads,
+            "threading_layer": numba.threading_layer() if threads > 1 else "serial"}
 
 
 def percentiles_us(samples_s: list[float]) -> dict[str, float]:

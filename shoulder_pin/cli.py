@@ -328,7 +328,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         _print_json(out)
         return 0
     m = out["machine"]
-    print(f"{m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}; {out['n_postures']} postures")
+    print(f"{m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}; {out['n_postures']} postures; "
+          f"muscle paths on {m['path_threads']} thread(s) ({m['threading_layer']}; SHOULDER_PIN_THREADS=1: serial)")
     print(f"{'stage':<18}{'p50 [µs]':>11}{'p99 [µs]':>11}{'max [µs]':>11}")
     for name, st in out["stages"].items():
         print(f"{name:<18}{st['p50_us']:11.1f}{st['p99_us']:11.1f}{st['max_us']:11.1f}")

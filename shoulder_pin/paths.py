@@ -636,11 +636,12 @@ def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim") -> Mu
 def _extra_forces(ws) -> tuple[np.ndarray, ...]:
     """The reverse pass's extra point forces of a workspace's last run, stacked: ``(P (K, 3), f (K, 3),
     body (K,), muscle (K,), moving rate (K, 3))`` (copies; see :mod:`shoulder_pin.kernels.path_adjoint`)."""
-    k = int(ws.xf_offset[-1])
-    owner = np.repeat(np.arange(ws.n_muscles), np.diff(ws.xf_offset))
-    node = ws.xf_node[:k]
-    rate = np.where((node >= 0)[:, None], ws.world_rate[np.maximum(node, 0)], 0.0) if k else np.zeros((0, 3))
-    return ws.xf_pos[:k].copy(), ws.xf_force[:k].copy(), ws.xf_body[:k].copy(), owner, rate
+    rows = np.concatenate([np.arange(s, s + c) for s, c in zip(ws.xf_start.tolist(), ws.xf_count.tolist())])
+    rows = rows.astype(np.int64)
+    owner = np.repeat(np.arange(ws.n_muscles), ws.xf_count)
+    node = ws.xf_node[rows]
+    rate = np.where((node >= 0)[:, None], ws.world_rate[np.maximum(node, 0)], 0.0)
+    return ws.xf_pos[rows], ws.xf_force[rows], ws.xf_body[rows], owner, rate.reshape(-1, 3)
 
 
 def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, R: np.ndarray,
@@ -664,7 +665,7 @@ def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], 
         ws = spaces[stale] = PathWorkspace(plan, stale_points=stale) if kernel_supports(plan) else False
     if ws is False:
         return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64), ()
-    if ws._any_tape:
+    if ws.tape_muscle.any():
         ws.run(np.ascontiguousarray(R), np.ascontiguousarray(t), q_elv)
         return ws.corr.copy(), ws.corr_body.copy(), _extra_forces(ws)
     grid = np.zeros((len(counts), ws.nodes.shape[1]), dtype=np.int64)

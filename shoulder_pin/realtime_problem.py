@@ -152,12 +152,19 @@ class RealtimeProblem:
         return self.data
 
     def paths(self) -> np.ndarray:
-        """Muscle paths (compiled); returns the lengths (m,) [m]."""
-        return self.ws.run(self.R, self.t, self.q_gh[1])
+        """Muscle paths (compiled), each muscle's moment arms and subtree forces with it; returns the
+        lengths (m,) [m]."""
+        return self.ws.run(self.R, self.t, self.q_gh[1], self._joint_frames())
+
+    def _joint_frames(self) -> tuple:
+        return self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self.gh_rates[1]
 
     def moment_arms(self) -> np.ndarray:
-        """Moment arms (11, m) [m] and the per-joint subtree forces of the last paths."""
-        return self.ws.moment_arms(self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self.gh_rates[1])
+        """Moment arms (11, m) [m] and the per-joint subtree forces of the last paths (computed by
+        :meth:`paths` already; otherwise here)."""
+        if self.ws.arms_current:
+            return self.ws.arms
+        return self.ws.moment_arms(*self._joint_frames())
 
     def capacity(self) -> None:
         """``f_act``, ``f_pas`` (m,) [N] of the last paths."""

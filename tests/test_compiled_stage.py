@@ -567,6 +567,49 @@ def test_threads_get_their_own_path_buffers(model):
                 np.testing.assert_array_equal(a, b)
 
 
+def test_parallel_path_kernel_equals_serial_to_the_bit(model, postures):
+    """The muscles on numba's threads (assemble_paths_parallel) give the serial kernel's paths, lengths,
+    tape and extra point forces exactly: each muscle only touches its own rows."""
+    from shoulder_pin.kernels.workspace import PathWorkspace, parallel_available
+    from shoulder_pin.paths import _body_frames, path_plan
+
+    if not parallel_available():
+        pytest.skip("no thread-safe numba threading layer or a single thread")
+    serial, parallel = (PathWorkspace(path_plan(model), parallel=flag) for flag in (False, True))
+    assert parallel.parallel and not serial.parallel
+    for p in postures[::4]:
+        R, t = _body_frames(model, p)
+        q_elv = gh_coordinates(model)(np.ascontiguousarray(p.gh), p)[0][1]
+        for ws in (serial, parallel):
+            ws.run(R, t, q_elv)
+        for name in ("lengths", "seen", "counts", "nodes", "tape_count", "xf_count", "xf_pos", "xf_force", "xf_body"):
+            np.testing.assert_array_equal(getattr(serial, name), getattr(parallel, name), err_msg=name)
+
+
+def test_forked_child_computes_paths_serially(model):
+    """GNU OpenMP is not fork-safe: a forked child (e.g. a process-pool worker) runs the serial kernel
+    and finishes (the parent has used the parallel one)."""
+    import multiprocessing as mp
+
+    p = model.rhythm_posture(60.0, 30.0)
+    parent = compute_paths(model, p).lengths
+    ctx = mp.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child_paths, args=(model, p, send))  # fork: nothing is pickled
+    child.start()
+    assert receive.poll(120), "the forked child did not finish"
+    allowed, lengths = receive.recv()
+    child.join(10)
+    assert allowed is False
+    np.testing.assert_array_equal(lengths, parent)
+
+
+def _child_paths(model, posture, send):
+    from shoulder_pin.kernels import workspace
+
+    send.send((workspace._PARALLEL_ALLOWED, compute_paths(model, posture).lengths))
+
+
 def test_kinematics_kernel_equals_pinocchio(model):
     """The real-time fill's compiled forward kinematics against Pinocchio's framesForwardKinematics."""
     import pinocchio as pin

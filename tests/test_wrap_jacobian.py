@@ -74,7 +74,7 @@ def test_product_equals_finite_differences(kind, args, scale):
     for _ in range(N_SEGMENTS):
         p = rng.normal(size=3) * scale
         x = np.concatenate([p, -p + rng.normal(size=3) * 0.7 * scale])  # mostly across the obstacle
-        code, out = forward(x, args)
+        code, _out = forward(x, args)
         if code not in (MANDATORY, WRAPPED):
             continue
         t1b, t2b, arcb = rng.normal(size=3), rng.normal(size=3), float(rng.normal())
@@ -83,7 +83,7 @@ def test_product_equals_finite_differences(kind, args, scale):
             assert not np.any(grad[:6])
             continue
 
-        def objective(y):
+        def objective(y, t1b=t1b, t2b=t2b, arcb=arcb):
             c, o = forward(y, args)
             return t1b @ o[:3] + t2b @ o[3:6] + arcb * o[6], c
 
@@ -129,3 +129,43 @@ def test_sphere_product_against_the_closed_form_arc():
     slope = (arc(y + h) - arc(y - h)) / (2 * h)
     assert grad[1] + grad[4] == pytest.approx(slope, rel=1e-7)
     assert grad[0] == pytest.approx(-grad[3], abs=1e-12)  # mirror symmetry: x components opposite
+
+
+def test_fused_forms_equal_the_wraps_and_their_products():
+    """The forms the path kernel uses (the wrap and its derivative data in one pass): the cylinder's
+    Jacobian (cylinder_wrap_jacobian) and the ellipsoid's record (ellipsoid_wrap_record) give the wraps'
+    outputs to the bit, and their products equal the stand-alone products to the bit."""
+    from shoulder_pin.kernels.wrap_ellipsoid import _FAN
+    from shoulder_pin.kernels.wrap_ellipsoid_gradient import (
+        RECORD,
+        ellipsoid_wrap_record,
+        ellipsoid_wrap_vjp_recorded,
+    )
+    from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_jacobian, jacobian_vjp
+
+    rng = np.random.default_rng(5)
+    n_cyl = n_ell = 0
+    for kind, args, scale in CASES:
+        if kind == "sphere":
+            continue
+        for _ in range(60):
+            p = rng.normal(size=3) * scale
+            x = np.concatenate([p, -p + rng.normal(size=3) * 0.7 * scale])
+            code, ref = FORWARD[kind](x, args)
+            t1b, t2b, arcb = rng.normal(size=3), rng.normal(size=3), float(rng.normal())
+            g_ref, g = _vjp(kind, x, args, t1b, t2b, arcb), np.zeros(7)
+            if kind == "cylinder":
+                out, jac = np.zeros(8), np.zeros(43)
+                assert cylinder_wrap_jacobian(x[:3], x[3:], *args, out, jac) == code
+                np.testing.assert_array_equal(out[:7], ref)
+                jacobian_vjp(jac, t1b, t2b, arcb, g)
+                np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-12)
+                n_cyl += jac[42] == 1.0
+            else:
+                out, record, fan = np.zeros(7), np.zeros(RECORD), np.zeros((4, _FAN - 2))
+                assert ellipsoid_wrap_record(x[:3], x[3:], *args, out, record, fan) == code
+                np.testing.assert_array_equal(out, ref)
+                ellipsoid_wrap_vjp_recorded(x[:3], x[3:], *args, record, fan, np.zeros(7), g, t1b, t2b, arcb)
+                np.testing.assert_array_equal(g, g_ref)
+                n_ell += record[RECORD - 1] == 1.0
+    assert n_cyl >= 50 and n_ell >= 50, (n_cyl, n_ell)

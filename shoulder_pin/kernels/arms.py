@@ -17,7 +17,7 @@ import math
 
 from numba import njit
 
-__all__ = ["add_generalized_force", "capacity", "moment_arms", "moment_arms_from_points"]
+__all__ = ["add_generalized_force", "capacity", "moment_arms", "moment_arms_from_points", "muscle_arms"]
 
 _B1 = (0.814483478343008, 0.433004984392647, 0.100)
 _B2 = (1.055033428970575, 0.716775413397760, 1.000)
@@ -62,7 +62,7 @@ def _add_force_at(x0, x1, x2, body, f0, f1, f2, joint_centre, joint_child, m, to
 
 
 @njit(cache=True)
-def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_offset, xf_body, xf_node,
+def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body, xf_node,
                 xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, torque,
                 e_prev, e_next, arms, subtree):
     """Fill ``arms`` (11, m) [m] and ``subtree`` (3, 3, m): per ball joint, the force [N per N of tension]
@@ -74,55 +74,65 @@ def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_bod
     pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``corr`` (N, 3),
     ``corr_body`` (N,): the exact-gradient corrections of :func:`shoulder_pin.kernels.paths.wrap_gradients`
     (added to node ``x``'s ``f`` on its body, subtracted on body ``corr_body[x]`` at the same place).
-    ``xf_*``: the extra point forces of :func:`shoulder_pin.kernels.path_adjoint.path_adjoints` (paths
-    whose length mixes wrap passes), muscle ``m``'s rows ``xf_offset[m]:xf_offset[m + 1]``.
+    ``xf_*``: the extra point forces of :func:`shoulder_pin.kernels.path_adjoint.muscle_adjoint` (paths
+    whose length mixes wrap passes), muscle ``m``'s rows ``xf_start[m]`` on, ``xf_count[m]`` of them.
     ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
     """
-    n_joints = joint_child.shape[0]
     for m in range(counts.shape[0]):
-        cnt = counts[m]
-        mn = nodes[m]
-        for J in range(n_joints):
-            torque[J, 0] = torque[J, 1] = torque[J, 2] = 0.0
-        for J in range(3):
-            subtree[J, 0, m] = subtree[J, 1, m] = subtree[J, 2, m] = 0.0
-        moving = 0.0
-        e_prev[0] = e_prev[1] = e_prev[2] = 0.0
-        for j in range(cnt):
-            x = mn[j]
-            if j + 1 < cnt:
-                _unit_segment(pos, x, mn[j + 1], n_pts, e_next)
-            else:
-                e_next[0] = e_next[1] = e_next[2] = 0.0
-            f0, f1, f2 = e_prev[0] - e_next[0], e_prev[1] - e_next[1], e_prev[2] - e_next[2]
-            reaction = corr_body[x]
-            if reaction >= 0:
-                f0, f1, f2 = f0 + corr[x, 0], f1 + corr[x, 1], f2 + corr[x, 2]
-                _add_point_force(pos, x, reaction, -corr[x, 0], -corr[x, 1], -corr[x, 2], joint_centre, joint_child,
-                                 m, torque, subtree)
-            if x < n_pts:
-                moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
-            _add_point_force(pos, x, node_body[x], f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
-            e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
-        for k in range(xf_offset[m], xf_offset[m + 1]):
-            f0, f1, f2 = xf_force[k, 0], xf_force[k, 1], xf_force[k, 2]
-            x = xf_node[k]
-            if x >= 0:
-                moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
-            _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], xf_body[k], f0, f1, f2, joint_centre, joint_child,
-                          m, torque, subtree)
-        for J in range(n_joints):
-            for i in range(3):
-                local = (joint_rotation[J, 0, i] * torque[J, 0] + joint_rotation[J, 1, i] * torque[J, 1]
-                         + joint_rotation[J, 2, i] * torque[J, 2])
-                if J < 3:
-                    arms[3 * J + i, m] = -local
-                else:
-                    if i == 0:
-                        arms[9 + J - 3, m] = 0.0
-                    arms[9 + J - 3, m] -= local * forearm_axes[J - 3, i]
+        muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
+                    xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
+                    torque, e_prev, e_next, arms, subtree)
+
+
+@njit(cache=True)
+def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
+                xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
+                torque, e_prev, e_next, arms, subtree):
+    """Muscle ``m``'s column of :func:`moment_arms` (writes only that column and its scratch)."""
+    n_joints = joint_child.shape[0]
+    cnt = counts[m]
+    mn = nodes[m]
+    for J in range(n_joints):
+        torque[J, 0] = torque[J, 1] = torque[J, 2] = 0.0
+    for J in range(3):
+        subtree[J, 0, m] = subtree[J, 1, m] = subtree[J, 2, m] = 0.0
+    moving = 0.0
+    e_prev[0] = e_prev[1] = e_prev[2] = 0.0
+    for j in range(cnt):
+        x = mn[j]
+        if j + 1 < cnt:
+            _unit_segment(pos, x, mn[j + 1], n_pts, e_next)
+        else:
+            e_next[0] = e_next[1] = e_next[2] = 0.0
+        f0, f1, f2 = e_prev[0] - e_next[0], e_prev[1] - e_next[1], e_prev[2] - e_next[2]
+        reaction = corr_body[x]
+        if reaction >= 0:
+            f0, f1, f2 = f0 + corr[x, 0], f1 + corr[x, 1], f2 + corr[x, 2]
+            _add_point_force(pos, x, reaction, -corr[x, 0], -corr[x, 1], -corr[x, 2], joint_centre, joint_child,
+                             m, torque, subtree)
+        if x < n_pts:
+            moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
+        _add_point_force(pos, x, node_body[x], f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
+        e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
+    for k in range(xf_start[m], xf_start[m] + xf_count[m]):
+        f0, f1, f2 = xf_force[k, 0], xf_force[k, 1], xf_force[k, 2]
+        x = xf_node[k]
+        if x >= 0:
+            moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
+        _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], xf_body[k], f0, f1, f2, joint_centre, joint_child,
+                      m, torque, subtree)
+    for J in range(n_joints):
         for i in range(3):
-            arms[6 + i, m] -= dqelv_domega[i] * moving
+            local = (joint_rotation[J, 0, i] * torque[J, 0] + joint_rotation[J, 1, i] * torque[J, 1]
+                     + joint_rotation[J, 2, i] * torque[J, 2])
+            if J < 3:
+                arms[3 * J + i, m] = -local
+            else:
+                if i == 0:
+                    arms[9 + J - 3, m] = 0.0
+                arms[9 + J - 3, m] -= local * forearm_axes[J - 3, i]
+    for i in range(3):
+        arms[6 + i, m] -= dqelv_domega[i] * moving
 
 
 @njit(cache=True)

@@ -14,16 +14,23 @@ tangent point ``side`` of wrap slot ``g`` is node ``P + 2 g + side``.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from shoulder_pin.kernels.arms import muscle_arms
+from shoulder_pin.kernels.path_adjoint import muscle_adjoint
 from shoulder_pin.kernels.wrap_ellipsoid import ellipsoid_wrap
-from shoulder_pin.kernels.wrap_ellipsoid_gradient import ellipsoid_wrap_gradient
+from shoulder_pin.kernels.wrap_ellipsoid_gradient import (
+    ellipsoid_wrap_gradient,
+    ellipsoid_wrap_record,
+)
+from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_jacobian
 from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
 
 __all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths",
-           "wrap_gradients"]
+           "assemble_paths_parallel", "wrap_gradients"]
 
 KIND_SPHERE, KIND_CYLINDER, KIND_ELLIPSOID = 0, 1, 2
 #: return values of :func:`assemble_paths`
@@ -83,36 +90,10 @@ def _wrap(kind, method, axis, sign, dims, P, S, out, gradient, grad):
 
 
 @njit(cache=True)
-def assemble_paths(R, t, q_elv,
-                   point_body, point_local, moving_index, moving_lin,
-                   muscle_point_offset, muscle_points, slot_offset,
-                   slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_active, slot_dims,
-                   obstacle_body, obstacle_rotation, obstacle_translation,
-                   stale, pass_tol, max_passes, slot_gradient,
-                   world_rate, fresh, seen, is_seen, arc, Ro, to, order, results, P, S, out, best_out,
-                   nodes, counts, lengths, grad, slot_grad,
-                   tape_muscle, version, arc_version, tape, tape_ends, tape_offset):
-    """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
-
-    Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
-    ``shoulder_elv`` ``q_elv`` [rad] (moving points), and the plan arrays (see
-    :class:`shoulder_pin.kernels.workspace.PathWorkspace`). Outputs: ``nodes[m, :counts[m]]`` the node
-    ids of muscle ``m``'s path, ``seen`` (N, 3) the locations its length is made of, ``fresh`` the last
-    computed ones, ``arc`` (G,) arc length per wrap slot, ``world_rate`` (P, 3) ∂point/∂q_elv, and
-    ``lengths`` (m,) [m]. Slots flagged in ``slot_gradient`` (a muscle's only wrap object, an ellipsoid
-    by OpenSim's planar method) are wrapped by
-    :func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`, which also gives the
-    exact length gradient: ``slot_grad`` (G, 7) receives it for the chosen segment (``grad`` (7,):
-    scratch; ``slot_grad[g, 6]`` 1.0 where given).
-
-    The tape, for the muscles flagged in ``tape_muscle`` (paths whose length mixes passes, see
-    :mod:`shoulder_pin.kernels.path_adjoint`): every wrap evaluation a pass keeps is entry ``e`` of
-    ``tape`` (E, 5) ``[slot, a, b, version of a, version of b]`` (the segment's end nodes and the entries
-    that made their locations; -1: a path point) with its end points in the obstacle frame in
-    ``tape_ends`` (E, 6); muscle ``m``'s entries are ``tape_offset[m]:tape_offset[m + 1]``.
-    ``version`` (N, 2): the entry behind each node's ``fresh`` (column 0) and ``seen`` (column 1)
-    location; ``arc_version`` (G,): the entry behind ``arc``.
-    """
+def _place(R, t, q_elv, point_body, point_local, moving_index, moving_lin, obstacle_body, obstacle_rotation,
+           obstacle_translation, stale, world_rate, fresh, seen, is_seen, version, Ro, to, slot_grad):
+    """The posture's path points (moving ones too), their ``seen`` copies and the obstacle frames; resets
+    the node versions and the gradient flags. Returns :data:`OK` or :data:`NOT_FINITE`."""
     n_pts = point_body.shape[0]
     n_nodes = fresh.shape[0]
     # path points in the thorax frame; moving points are straight-line splines of shoulder_elv
@@ -145,7 +126,6 @@ def assemble_paths(R, t, q_elv,
         is_seen[x] = not stale
     for x in range(n_nodes):
         version[x, 0] = version[x, 1] = -1
-    n_tape = 0
     # obstacle frames in the thorax: x_thorax = to + Ro x_obstacle
     for o in range(obstacle_body.shape[0]):
         b = obstacle_body[o]
@@ -159,14 +139,77 @@ def assemble_paths(R, t, q_elv,
                 Ro[o, i, j] = acc
     for g in range(slot_grad.shape[0]):
         slot_grad[g, 6] = 0.0
-    n_mus = counts.shape[0]
-    for m in range(n_mus):
+    return OK
+
+
+def _assemble(R, t, q_elv,
+              point_body, point_local, moving_index, moving_lin,
+              muscle_point_offset, muscle_points, slot_offset,
+              slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_active, slot_dims,
+              obstacle_body, obstacle_rotation, obstacle_translation, node_body,
+              stale, pass_tol, max_passes, slot_gradient,
+              world_rate, fresh, seen, is_seen, arc, Ro, to, order_rows, result_rows, scratch,
+              nodes, counts, lengths, slot_grad,
+              tape_muscle, version, arc_version, tape, tape_ends, tape_jac, tape_record, tape_fan, tape_start,
+              tape_count, adj,
+              xf_start, xf_count, xf_body, xf_node, xf_pos, xf_force, corr, corr_body, status, muscle_order,
+              with_arms, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, arm_scratch, arms,
+              subtree):
+    """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
+
+    Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
+    ``shoulder_elv`` ``q_elv`` [rad] (moving points), and the plan arrays (see
+    :class:`shoulder_pin.kernels.workspace.PathWorkspace`). Outputs: ``nodes[m, :counts[m]]`` the node
+    ids of muscle ``m``'s path, ``seen`` (N, 3) the locations its length is made of, ``fresh`` the last
+    computed ones, ``arc`` (G,) arc length per wrap slot, ``world_rate`` (P, 3) ∂point/∂q_elv, and
+    ``lengths`` (m,) [m]. Slots flagged in ``slot_gradient`` (a muscle's only wrap object, an ellipsoid
+    by OpenSim's planar method) are wrapped by
+    :func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`, which also gives the
+    exact length gradient: ``slot_grad`` (G, 7) receives it for the chosen segment (``slot_grad[g, 6]``
+    1.0 where given).
+
+    The tape, for the muscles flagged in ``tape_muscle`` (paths whose length mixes passes, see
+    :mod:`shoulder_pin.kernels.path_adjoint`): every wrap evaluation a pass keeps is entry ``e`` of
+    ``tape`` (E, 5) ``[slot, a, b, version of a, version of b]`` (the segment's end nodes and the entries
+    that made their locations; -1: a path point) with its end points in the obstacle frame in
+    ``tape_ends`` (E, 6) and, for a cylinder, its Jacobian in ``tape_jac`` (E, 43) (computed with the
+    wrap, :func:`~shoulder_pin.kernels.wrap_jacobian.cylinder_wrap_jacobian`), for an ellipsoid the
+    heuristic's intermediates in ``tape_record`` (E, 23) and ``tape_fan`` (E, 4, 296)
+    (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_record`); muscle ``m``'s entries are ``tape_start[m]`` on, ``tape_count[m]`` of them.
+    ``version`` (N, 2): the entry behind each node's ``fresh`` (column 0) and ``seen`` (column 1)
+    location; ``arc_version`` (G,): the entry behind ``arc``. The reverse pass over each flagged muscle's
+    tape (:func:`~shoulder_pin.kernels.path_adjoint.muscle_adjoint`) follows its path at once and writes
+    its extra point forces (``xf_*``, muscle ``m``'s rows from ``xf_start[m]``, ``xf_count[m]`` of them).
+
+    ``corr``/``corr_body`` (N, 3)/(N,): the corrections of :func:`wrap_gradients` (one planar ellipsoid
+    wrap), filled muscle by muscle. With ``with_arms`` each muscle's moment arms and subtree forces
+    (``arms`` (11, m), ``subtree`` (3, 3, m)) follow its path at once
+    (:func:`~shoulder_pin.kernels.arms.muscle_arms`, from the joint frames ``joint_rotation`` ...
+    ``dqelv_domega``; ``arm_scratch`` (m, 7, 3)). Scratch: ``scratch`` (m, 134) float and ``order``/``results`` (m, W) int rows per muscle, so that
+    the muscles are independent: :data:`assemble_paths_parallel` runs them on numba's threads (same
+    results to the bit), in the order ``muscle_order`` (a permutation, for the threads' balance).
+    ``status`` (m,) receives each muscle's :data:`OK` / :data:`NOT_FINITE`.
+    """
+    code = _place(R, t, q_elv, point_body, point_local, moving_index, moving_lin, obstacle_body, obstacle_rotation,
+                  obstacle_translation, stale, world_rate, fresh, seen, is_seen, version, Ro, to, slot_grad)
+    if code != OK:
+        return code
+    n_pts = point_body.shape[0]
+    for slot_in_order in prange(counts.shape[0]):
+        m = muscle_order[slot_in_order]  # a permutation that balances prange's static blocks (same results in any order)
+        # this muscle's scratch rows (muscles are independent: prange may spread them over threads)
+        order, results = order_rows[m], result_rows[m]
+        P, S, out, best_out, grad = (scratch[m, 0:3], scratch[m, 3:6], scratch[m, 6:14], scratch[m, 14:27],
+                                     scratch[m, 27:34])
+        jac, best_jac = scratch[m, 48:91], scratch[m, 91:134]
         p0, p1 = muscle_point_offset[m], muscle_point_offset[m + 1]
         cnt = p1 - p0
         mn = nodes[m]
         for j in range(cnt):
             mn[j] = muscle_points[p0 + j]
-        tape_offset[m] = n_tape
+            corr[mn[j], 0] = corr[mn[j], 1] = corr[mn[j], 2] = 0.0
+            corr_body[mn[j]] = -1
+        n_tape = tape_start[m]
         g0 = slot_offset[m]
         n_wraps = slot_offset[m + 1] - g0
         for w in range(n_wraps):
@@ -184,6 +227,8 @@ def assemble_paths(R, t, q_elv,
                     continue
                 ob = slot_obstacle[g]
                 best_j, min_change, code = -1, np.inf, _NO_WRAP
+                jac_mode = tape_muscle[m] and slot_kind[g] == KIND_CYLINDER
+                record_mode = tape_muscle[m] and slot_kind[g] == KIND_ELLIPSOID
                 for j in range(1, cnt):
                     a, b = mn[j - 1], mn[j]
                     if a >= n_pts and b >= n_pts and (a - n_pts) >> 1 == (b - n_pts) >> 1:
@@ -193,8 +238,15 @@ def assemble_paths(R, t, q_elv,
                                 + (fresh[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
                         S[i] = ((fresh[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (fresh[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
                                 + (fresh[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
-                    code = _wrap(slot_kind[g], slot_method[g], slot_axis[g], slot_sign[g], slot_dims[g], P, S, out,
-                                 slot_gradient[g], grad)
+                    if jac_mode:  # a taped cylinder: its Jacobian in the same pass (for the reverse pass)
+                        code = cylinder_wrap_jacobian(P, S, slot_dims[g, 0], slot_dims[g, 1], slot_axis[g],
+                                                      slot_sign[g], slot_method[g], out, jac)
+                    elif record_mode:  # a taped ellipsoid: what its product needs (MANDATORY: chosen at once)
+                        code = ellipsoid_wrap_record(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g],
+                                                     out, tape_record[n_tape], tape_fan[n_tape])
+                    else:
+                        code = _wrap(slot_kind[g], slot_method[g], slot_axis[g], slot_sign[g], slot_dims[g], P, S,
+                                     out, slot_gradient[g], grad)
                     if code != _MANDATORY and code != _WRAPPED:
                         continue
                     # tangent points back in the thorax frame
@@ -209,6 +261,8 @@ def assemble_paths(R, t, q_elv,
                         if slot_gradient[g]:
                             for i in range(7):
                                 slot_grad[g, i] = grad[i]
+                        if jac_mode:
+                            best_jac[:] = jac
                         break
                     # WRAPPED: OpenSim's calcPathLengthChange with the end points where it first read them
                     A = seen[a] if is_seen[a] else fresh[a]
@@ -223,6 +277,8 @@ def assemble_paths(R, t, q_elv,
                         for i in range(6):
                             best_out[i] = best_out[7 + i]
                         best_out[6] = out[6]
+                        if jac_mode:
+                            best_jac[:] = jac
                 results[pos] = code
                 if best_j >= 0:
                     if tape_muscle[m]:
@@ -236,6 +292,10 @@ def assemble_paths(R, t, q_elv,
                             tape_ends[n_tape, 3 + i] = ((fresh[b, 0] - to[ob, 0]) * Ro[ob, 0, i]
                                                         + (fresh[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
                                                         + (fresh[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
+                        if jac_mode:
+                            tape_jac[n_tape] = best_jac
+                        else:
+                            tape_jac[n_tape, 42] = 0.0
                         version[w1, 0] = version[w1 + 1, 0] = arc_version[g] = n_tape
                         n_tape += 1
                     for i in range(3):
@@ -267,10 +327,43 @@ def assemble_paths(R, t, q_elv,
                 _see(mn[j], fresh, seen, is_seen, version)
         counts[m] = cnt
         lengths[m] = _path_length(mn, cnt, n_pts, seen, arc) if cnt > 1 else 0.0
-        if not math.isfinite(lengths[m]):
+        tape_count[m] = n_tape - tape_start[m]
+        status[m] = OK if math.isfinite(lengths[m]) else NOT_FINITE
+        if slot_gradient[g0] if n_wraps == 1 else False:  # one planar ellipsoid wrap: its exact gradient
+            _muscle_correction(m, nodes, counts, seen, n_pts, slot_offset, slot_gradient, slot_method, slot_axis,
+                               slot_sign, slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad,
+                               slot_grad, False, corr, corr_body)
+        xf_count[m] = 0
+        if status[m] == OK and tape_muscle[m]:
+            muscle_adjoint(m, nodes, counts, seen, n_pts, node_body, tape, tape_ends, tape_jac, tape_record, tape_fan,
+                           tape_start, tape_count, version,
+                           arc_version, slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_dims,
+                           obstacle_body, Ro, to, adj, scratch[m, 34:37], scratch[m, 37:40], scratch[m, 40:48],
+                           scratch[m, 27:34], xf_start, xf_count, xf_body, xf_node, xf_pos, xf_force)
+        if with_arms and status[m] == OK:  # this muscle's moment arms and subtree forces at once
+            muscle_arms(m, nodes, counts, seen, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count,
+                        xf_body, xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes,
+                        dqelv_domega, arm_scratch[m, 0:5], arm_scratch[m, 5], arm_scratch[m, 6], arms, subtree)
+    for m in range(counts.shape[0]):
+        if status[m] != OK:
             return NOT_FINITE
-    tape_offset[n_mus] = n_tape
     return OK
+
+
+def _compiled(name: str, parallel: bool):
+    """:func:`_assemble` compiled serially or with ``parallel=True`` under its own name (its own cache
+    entry): one source for both, ``prange`` being ``range`` in the serial one."""
+    fn = types.FunctionType(_assemble.__code__, _assemble.__globals__, name)
+    fn.__qualname__ = fn.__name__ = name
+    fn.__doc__ = _assemble.__doc__ if not parallel else (
+        ":func:`assemble_paths` with the muscles spread over numba's threads (same results to the bit).")
+    return njit(cache=True, parallel=parallel)(fn)
+
+
+#: all muscle paths at one posture, one muscle after the other (see :func:`_assemble`)
+assemble_paths = _compiled("assemble_paths", False)
+#: the same on numba's threads
+assemble_paths_parallel = _compiled("assemble_paths_parallel", True)
 
 
 @njit(cache=True)
@@ -280,58 +373,69 @@ def _see_again(x, fresh, seen, version):
 
 
 @njit(cache=True)
+def _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
+                       slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr,
+                       corr_body):
+    """Muscle ``m``'s part of :func:`wrap_gradients` (its node rows of ``corr``/``corr_body`` must be
+    zero / -1 on entry)."""
+    g = slot_offset[m]
+    if slot_offset[m + 1] == g or not slot_gradient[g]:
+        return
+    cnt = counts[m]
+    mn = nodes[m]
+    w1 = n_pts + 2 * g
+    j = -1
+    for k in range(1, cnt - 2):
+        if mn[k] == w1:
+            j = k
+    if j < 0:
+        return
+    a, b = mn[j - 1], mn[j + 2]
+    ob = slot_obstacle[g]
+    if compute:
+        for i in range(3):
+            P[i] = ((pos[a, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                    + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
+            S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
+                    + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
+        ellipsoid_wrap_gradient(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g], out, grad)
+        for i in range(7):
+            slot_grad[g, i] = grad[i]
+    if slot_grad[g, 6] != 1.0:
+        return
+    da = _dist(pos[a, 0], pos[a, 1], pos[a, 2], pos[w1, 0], pos[w1, 1], pos[w1, 2])
+    db = _dist(pos[b, 0], pos[b, 1], pos[b, 2], pos[w1 + 1, 0], pos[w1 + 1, 1], pos[w1 + 1, 2])
+    if not (da > 1e-12 and db > 1e-12):
+        return
+    for i in range(3):
+        corr[a, i] = (Ro[ob, i, 0] * slot_grad[g, 0] + Ro[ob, i, 1] * slot_grad[g, 1]
+                      + Ro[ob, i, 2] * slot_grad[g, 2] - (pos[a, i] - pos[w1, i]) / da)
+        corr[b, i] = (Ro[ob, i, 0] * slot_grad[g, 3] + Ro[ob, i, 1] * slot_grad[g, 4]
+                      + Ro[ob, i, 2] * slot_grad[g, 5] - (pos[b, i] - pos[w1 + 1, i]) / db)
+    corr_body[a] = corr_body[b] = obstacle_body[ob]
+
+
+@njit(cache=True)
 def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
                    slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr, corr_body):
     """Exact length gradients where OpenSim's ellipsoid wrap is not an envelope (thorax frame).
 
     For every muscle whose one wrap object is an ellipsoid wrapped by the planar "hybrid" or "midpoint"
-    method (``slot_gradient``, as :func:`assemble_paths` takes it), the segment's end nodes ``a`` (before the tangent points) and ``b`` (after) get
-    ``corr[x] = dl/dx - e_x``: the exact gradient of the wrapped length
-    (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`) minus the envelope's
-    unit vector from the tangent point, rotated to the thorax frame. ``l`` depends on ``x`` relative to
-    the obstacle, so the node's body feels ``corr[x]`` and the obstacle's body ``-corr[x]`` at the same
-    place; ``corr_body[x]`` is that body (-1 elsewhere). ``nodes``/``counts``/``pos``: the paths of
-    :func:`assemble_paths` (``pos`` = its ``seen``); ``Ro``, ``to``: its obstacle frames. The gradients
-    are those :func:`assemble_paths` left in ``slot_grad``, or, with ``compute`` (paths assembled
-    elsewhere, e.g. by the numpy engine), computed here into it. ``P``, ``S`` (3,), ``out``, ``grad``
-    (7,): scratch. Multi-wrap paths keep the envelope.
+    method (``slot_gradient``, as :func:`assemble_paths` takes it), the segment's end nodes ``a``
+    (before the tangent points) and ``b`` (after) get ``corr[x] = dl/dx - e_x``: the exact gradient of
+    the wrapped length (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`)
+    minus the envelope's unit vector from the tangent point, rotated to the thorax frame. ``l`` depends
+    on ``x`` relative to the obstacle, so the node's body feels ``corr[x]`` and the obstacle's body
+    ``-corr[x]`` at the same place; ``corr_body[x]`` is that body (-1 elsewhere). ``nodes``/``counts``/
+    ``pos``: the paths (``pos`` their ``seen`` locations); ``Ro``, ``to``: the obstacle frames. The
+    gradients are those :func:`assemble_paths` left in ``slot_grad`` (it fills ``corr`` itself, muscle
+    by muscle), or, with ``compute`` (paths assembled elsewhere, e.g. by the numpy engine), computed here
+    into it. ``P``, ``S`` (3,), ``out``, ``grad`` (7,): scratch.
     """
     for x in range(corr.shape[0]):
         corr[x, 0] = corr[x, 1] = corr[x, 2] = 0.0
         corr_body[x] = -1
     for m in range(counts.shape[0]):
-        g = slot_offset[m]
-        if slot_offset[m + 1] == g or not slot_gradient[g]:
-            continue
-        cnt = counts[m]
-        mn = nodes[m]
-        w1 = n_pts + 2 * g
-        j = -1
-        for k in range(1, cnt - 2):
-            if mn[k] == w1:
-                j = k
-        if j < 0:
-            continue
-        a, b = mn[j - 1], mn[j + 2]
-        ob = slot_obstacle[g]
-        if compute:
-            for i in range(3):
-                P[i] = ((pos[a, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
-                        + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
-                S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
-                        + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
-            ellipsoid_wrap_gradient(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g], out, grad)
-            for i in range(7):
-                slot_grad[g, i] = grad[i]
-        if slot_grad[g, 6] != 1.0:
-            continue
-        da = _dist(pos[a, 0], pos[a, 1], pos[a, 2], pos[w1, 0], pos[w1, 1], pos[w1, 2])
-        db = _dist(pos[b, 0], pos[b, 1], pos[b, 2], pos[w1 + 1, 0], pos[w1 + 1, 1], pos[w1 + 1, 2])
-        if not (da > 1e-12 and db > 1e-12):
-            continue
-        for i in range(3):
-            corr[a, i] = (Ro[ob, i, 0] * slot_grad[g, 0] + Ro[ob, i, 1] * slot_grad[g, 1]
-                          + Ro[ob, i, 2] * slot_grad[g, 2] - (pos[a, i] - pos[w1, i]) / da)
-            corr[b, i] = (Ro[ob, i, 0] * slot_grad[g, 3] + Ro[ob, i, 1] * slot_grad[g, 4]
-                          + Ro[ob, i, 2] * slot_grad[g, 5] - (pos[b, i] - pos[w1 + 1, i]) / db)
-        corr_body[a] = corr_body[b] = obstacle_body[ob]
+        _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
+                           slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr,
+                           corr_body)

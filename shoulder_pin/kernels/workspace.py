@@ -9,14 +9,19 @@ take and owns every output buffer, so that :meth:`PathWorkspace.run` allocates n
 
 from __future__ import annotations
 
+import os
+import threading
+
+import numba
 import numpy as np
 
 from shoulder_pin.errors import WrappingError
 from shoulder_pin.kernels import arms as _arms
-from shoulder_pin.kernels import path_adjoint as _adjoint
 from shoulder_pin.kernels import paths as _paths
+from shoulder_pin.kernels.wrap_ellipsoid import _FAN
+from shoulder_pin.kernels.wrap_ellipsoid_gradient import RECORD as _RECORD
 
-__all__ = ["PathWorkspace", "kernel_supports"]
+__all__ = ["PathWorkspace", "kernel_supports", "parallel_available"]
 
 _KIND = {"sphere": _paths.KIND_SPHERE, "cylinder": _paths.KIND_CYLINDER, "ellipsoid": _paths.KIND_ELLIPSOID}
 _METHOD = {("sphere", "hybrid"): 0, ("cylinder", "opensim"): 0, ("cylinder", "iterated"): 1,
@@ -30,10 +35,61 @@ def kernel_supports(plan) -> bool:
     return all((kind, method) in _METHOD or kind == "sphere" for kind, _a, _s, method in plan.groups)
 
 
+#: False in a forked child (GNU OpenMP, numba's usual threading layer, is not fork-safe) or with the
+#: environment variable SHOULDER_PIN_THREADS=1: every workspace then runs the serial kernel
+_PARALLEL_ALLOWED = os.environ.get("SHOULDER_PIN_THREADS", "").strip() != "1"
+_LAYER_LOCK = threading.Lock()
+_LAYER_SAFE: bool | None = None
+
+
+def _forked_child() -> None:
+    global _PARALLEL_ALLOWED
+    _PARALLEL_ALLOWED = False
+
+
+os.register_at_fork(after_in_child=_forked_child)
+
+
+@numba.njit(parallel=True, cache=True)
+def _probe(x):
+    for i in numba.prange(x.shape[0]):
+        x[i] = i
+
+
+def parallel_available() -> bool:
+    """Whether the muscles may run on numba's threads: more than one thread, not disabled, and a
+    thread-safe threading layer (OpenMP or TBB; numba's fallback "workqueue" aborts when two Python
+    threads launch parallel kernels at once). The first call loads the layer (a tiny parallel kernel)."""
+    global _LAYER_SAFE
+    if not _PARALLEL_ALLOWED or numba.get_num_threads() < 2:
+        return False
+    with _LAYER_LOCK:
+        if _LAYER_SAFE is None:
+            _probe(np.zeros(2))
+            _LAYER_SAFE = numba.threading_layer() in ("omp", "tbb")
+    return _LAYER_SAFE
+
+
+def _balanced_order(cost: np.ndarray, n_threads: int) -> np.ndarray:
+    """A permutation of the muscles for ``prange``, whose static schedule gives each of ``n_threads``
+    one contiguous block of (nearly) equal count: the costliest first, each to the least loaded block
+    that still has room."""
+    n = len(cost)
+    k = max(1, min(int(n_threads), n))
+    room = [n // k + (1 if b < n % k else 0) for b in range(k)]
+    load, blocks = [0.0] * k, [[] for _ in range(k)]
+    for m in np.argsort(-cost, kind="stable").tolist():
+        b = min((b for b in range(k) if len(blocks[b]) < room[b]), key=lambda b: load[b])
+        blocks[b].append(m)
+        load[b] += float(cost[m])
+    return np.array([m for blk in blocks for m in blk], dtype=np.int64)
+
+
 class PathWorkspace:
     """Plan arrays + buffers for one model and one :class:`~shoulder_pin.paths.PathPlan` (see module docstring)."""
 
-    def __init__(self, plan, *, stale_points: bool = True, pass_tol: float = 0.0005, max_passes: int = 8):
+    def __init__(self, plan, *, stale_points: bool = True, pass_tol: float = 0.0005, max_passes: int = 8,
+                 parallel: bool | None = None):
         if not kernel_supports(plan):
             raise WrappingError(f"the compiled path stage has no wrap method among {sorted({g[3] for g in plan.groups})}; "
                                 "use the numpy path stage")
@@ -73,9 +129,12 @@ class PathWorkspace:
         self.arc = np.zeros(max(n_slots, 1))
         n_ob = max(len(self.obstacle_body), 1)
         self.Ro, self.to = np.zeros((n_ob, 3, 3)), np.zeros((n_ob, 3))
-        self.order = np.zeros(max(int(n_wraps.max(initial=0)), 2), dtype=np.int64)
+        # per-muscle scratch rows (the muscles run independently, possibly on several threads)
+        self.order = np.zeros((n_mus, max(int(n_wraps.max(initial=0)), 2)), dtype=np.int64)
         self.results = np.zeros_like(self.order)
-        self.P, self.S, self.out, self.best = np.zeros(3), np.zeros(3), np.zeros(8), np.zeros(13)
+        self.scratch = np.zeros((n_mus, 134))
+        self.status = np.zeros(n_mus, dtype=np.int64)
+        self.P, self.S, self.out = np.zeros(3), np.zeros(3), np.zeros(8)
         width = int(max((c + 2 * k for c, k in zip(counts, n_wraps)), default=1))
         self.nodes = np.zeros((n_mus, width), dtype=np.int64)
         self.counts = np.zeros(n_mus, dtype=np.int64)
@@ -91,55 +150,77 @@ class PathWorkspace:
         has_vjp = ~((self.slot_kind == _paths.KIND_ELLIPSOID) & (self.slot_method == _ELLIPSOID_GEODESIC))
         self.tape_muscle = np.array([self.stale and k > 1 and bool(has_vjp[g:g + k].all())
                                      for g, k in zip(self.slot_offset[:-1], n_wraps)], dtype=np.bool_)
-        n_tape = max(int(sum(self.max_passes * k for k, t in zip(n_wraps, self.tape_muscle) if t)), 1)
+        # each flagged muscle owns max_passes entries per wrap object, and 4 extra forces per entry
+        capacity = np.where(self.tape_muscle, self.max_passes * n_wraps, 0)
+        self.tape_start = np.concatenate([[0], np.cumsum(capacity)[:-1]]).astype(np.int64)
+        self.tape_count = np.zeros(n_mus, dtype=np.int64)
+        n_tape = max(int(capacity.sum()), 1)
         self.version = np.full((len(self.fresh), 2), -1, dtype=np.int64)
         self.arc_version = np.full(max(n_slots, 1), -1, dtype=np.int64)
         self.tape = np.zeros((n_tape, 5), dtype=np.int64)
         self.tape_ends = np.zeros((n_tape, 6))
-        self.tape_offset = np.zeros(n_mus + 1, dtype=np.int64)
-        self._adj, self._tb, self._vb = np.zeros((n_tape, 7)), np.zeros(3), np.zeros(3)
-        self.xf_offset = np.zeros(n_mus + 1, dtype=np.int64)
+        self.tape_jac = np.zeros((n_tape, 43))
+        self.tape_record = np.zeros((n_tape, _RECORD))
+        self.tape_fan = np.zeros((n_tape, 4, _FAN - 2))
+        self._adj = np.zeros((n_tape, 7))
+        self.xf_start, self.xf_count = 4 * self.tape_start, np.zeros(n_mus, dtype=np.int64)
         self.xf_body = np.zeros(4 * n_tape, dtype=np.int64)
         self.xf_node = np.zeros(4 * n_tape, dtype=np.int64)
         self.xf_pos, self.xf_force = np.zeros((4 * n_tape, 3)), np.zeros((4 * n_tape, 3))
-        self._any_tape = bool(self.tape_muscle.any())
+        self.parallel = parallel_available() if parallel is None else bool(parallel) and parallel_available()
+        self.muscle_order = _balanced_order(self._cost_estimate(n_wraps), numba.get_num_threads())
         self._grad, self._out = np.zeros(7), np.zeros(7)
         self.arms = np.zeros((11, n_mus))
         self.subtree = np.zeros((3, 3, n_mus))
         self._torque, self._e0, self._e1 = np.zeros((5, 3)), np.zeros(3), np.zeros(3)
+        self._arm_scratch = np.zeros((n_mus, 7, 3))
+        self._no_frames = (np.zeros((5, 3, 3)), np.zeros((5, 3)), np.zeros(5, dtype=np.int64), np.zeros((2, 3)),
+                           np.zeros(3))
+        self.arms_current = False
         self.f_act, self.f_pas, self.fibre_length = np.zeros(n_mus), np.zeros(n_mus), np.zeros(n_mus)
 
-    def run(self, R: np.ndarray, t: np.ndarray, q_elv: float) -> np.ndarray:
+    def _cost_estimate(self, n_wraps: np.ndarray) -> np.ndarray:
+        """Rough cost [µs] of each muscle's path on the 2-core dev machine (wrap kind, exact gradient,
+        tape), only to balance the threads."""
+        wrap_cost = np.select([self.slot_kind == _paths.KIND_SPHERE, self.slot_kind == _paths.KIND_CYLINDER],
+                              [0.3, 1.5], 4.5) * (1.0 + self.slot_gradient)
+        cost = 0.3 + np.add.reduceat(np.append(wrap_cost, 0.0), self.slot_offset[:-1]) * (n_wraps > 0)
+        return np.where(self.tape_muscle, 3.0 * cost, cost)
+
+    def run(self, R: np.ndarray, t: np.ndarray, q_elv: float, joint_frames: tuple | None = None) -> np.ndarray:
         """All paths for body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) [m] in the thorax frame
-        and the source's shoulder_elv ``q_elv`` [rad]; returns :attr:`lengths` (m,) [m] (a buffer)."""
-        status = _paths.assemble_paths(
+        and the source's shoulder_elv ``q_elv`` [rad]; returns :attr:`lengths` (m,) [m] (a buffer).
+
+        ``joint_frames``: the arguments of :meth:`moment_arms`, whose results (:attr:`arms`,
+        :attr:`subtree`) are then computed in the same pass, each muscle right after its path (on the
+        same thread); :attr:`arms_current` tells that they belong to this run."""
+        with_arms = joint_frames is not None
+        frames = joint_frames if with_arms else self._no_frames
+        kernel = _paths.assemble_paths_parallel if self.parallel and _PARALLEL_ALLOWED else _paths.assemble_paths
+        status = kernel(
             R, t, float(q_elv), self.point_body, self.point_local, self.moving_index, self.moving_lin,
             self.muscle_point_offset, self.muscle_points, self.slot_offset,
             self.slot_kind, self.slot_method, self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_active,
-            self.slot_dims, self.obstacle_body, self.obstacle_rotation, self.obstacle_translation,
+            self.slot_dims, self.obstacle_body, self.obstacle_rotation, self.obstacle_translation, self.node_body,
             self.stale, self.pass_tol, self.max_passes, self.slot_gradient,
             self.world_rate, self.fresh, self.seen, self.is_seen, self.arc, self.Ro, self.to, self.order,
-            self.results, self.P, self.S, self.out, self.best, self.nodes, self.counts, self.lengths,
-            self._grad, self.slot_grad, self.tape_muscle, self.version, self.arc_version, self.tape, self.tape_ends,
-            self.tape_offset)
+            self.results, self.scratch, self.nodes, self.counts, self.lengths, self.slot_grad,
+            self.tape_muscle, self.version, self.arc_version, self.tape, self.tape_ends, self.tape_jac,
+            self.tape_record, self.tape_fan, self.tape_start,
+            self.tape_count, self._adj, self.xf_start, self.xf_count, self.xf_body, self.xf_node, self.xf_pos,
+            self.xf_force, self.corr, self.corr_body, self.status, self.muscle_order, with_arms, *frames,
+            self._arm_scratch, self.arms, self.subtree)
+        self.arms_current = with_arms and status == _paths.OK
         if status != _paths.OK:
             raise WrappingError("muscle path points or lengths are not finite at this posture")
-        self.gradients(self.nodes, self.counts, self.seen, self.Ro, self.to, compute=False)
-        if self._any_tape:
-            _adjoint.path_adjoints(
-                self.nodes, self.counts, self.seen, self.n_points, self.node_body, self.tape_muscle, self.tape,
-                self.tape_ends, self.tape_offset, self.version, self.arc_version, self.slot_kind, self.slot_method,
-                self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body, self.Ro, self.to,
-                self._adj, self._tb, self._vb, self.out, self._grad, self.xf_offset, self.xf_body, self.xf_node,
-                self.xf_pos, self.xf_force)
         return self.lengths
 
     def gradients(self, nodes: np.ndarray, counts: np.ndarray, pos: np.ndarray, Ro: np.ndarray, to: np.ndarray,
                   compute: bool = True) -> None:
         """Fill :attr:`corr` / :attr:`corr_body` (:func:`shoulder_pin.kernels.paths.wrap_gradients`) for
         paths ``nodes`` (m, width), ``counts`` (m,), node locations ``pos`` (N, 3) and obstacle frames
-        ``Ro`` (O, 3, 3), ``to`` (O, 3) in the thorax frame [m]; ``compute=False``: from the gradients
-        :meth:`run` left (its own paths only)."""
+        ``Ro`` (O, 3, 3), ``to`` (O, 3) in the thorax frame [m] computed elsewhere (e.g. by the numpy
+        engine; :meth:`run` fills them itself); ``compute=False``: from the gradients :meth:`run` left."""
         _paths.wrap_gradients(nodes, counts, pos, self.n_points, self.slot_offset, self.slot_gradient, self.slot_method,
                               self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body,
                               Ro, to, self.P, self.S, self._out, self._grad, self.slot_grad, bool(compute),
@@ -147,9 +228,10 @@ class PathWorkspace:
 
     def moment_arms(self, joint_rotation: np.ndarray, joint_centre: np.ndarray, joint_child: np.ndarray,
                     forearm_axes: np.ndarray, dqelv_domega: np.ndarray) -> np.ndarray:
-        """Moment arms (11, m) [m] of the last :meth:`run` (see :func:`shoulder_pin.kernels.arms.moment_arms`)."""
+        """Moment arms (11, m) [m] of the last :meth:`run` (see :func:`shoulder_pin.kernels.arms.moment_arms`);
+        also fills :attr:`subtree`."""
         _arms.moment_arms(self.nodes, self.counts, self.seen, self.node_body, self.n_points, self.world_rate,
-                          self.corr, self.corr_body, self.xf_offset, self.xf_body, self.xf_node, self.xf_pos,
+                          self.corr, self.corr_body, self.xf_start, self.xf_count, self.xf_body, self.xf_node, self.xf_pos,
                           self.xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
                           self._torque, self._e0, self._e1, self.arms, self.subtree)
         return self.arms

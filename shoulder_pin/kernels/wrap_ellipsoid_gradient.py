@@ -71,7 +71,9 @@ from shoulder_pin.kernels.wrap_ellipsoid import (
     _newton_2d_steps,
     _newton_3d_steps,
     _norm,
+    _planar,
     _prelude,
+    _quadrant,
     _special_axis,
     _stack_block,
     _start_3d,
@@ -81,7 +83,8 @@ from shoulder_pin.kernels.wrap_ellipsoid import (
     ellipsoid_wrap,
 )
 
-__all__ = ["QUAD_POINTS", "ellipsoid_wrap_gradient", "ellipsoid_wrap_vjp"]
+__all__ = ["QUAD_POINTS", "RECORD", "ellipsoid_wrap_gradient", "ellipsoid_wrap_record", "ellipsoid_wrap_vjp",
+           "ellipsoid_wrap_vjp_recorded"]
 
 #: Gauss-Legendre points of the plane-variation integral
 QUAD_POINTS = 24
@@ -314,19 +317,91 @@ def _ellipsoid_adjoint(p, s, radii, axis, sign, method, out, grad, of_length, tb
     :func:`ellipsoid_wrap_vjp` (else: the product with the cotangents ``tb``, ``vb``, ``ab``)."""
     for i in range(7):
         grad[i] = 0.0
+    T = numba.carray(_stack_block(), _FAN - 2)
+    GT0 = numba.carray(_stack_block(), _FAN - 2)
+    GT1 = numba.carray(_stack_block(), _FAN - 2)
+    GT2 = numba.carray(_stack_block(), _FAN - 2)
+    return _wrap_and_adjoint(p, s, radii, axis, sign, method, out, T, GT0, GT1, GT2, T, False, grad, of_length,
+                             tb0, tb1, tb2, vb0, vb1, vb2, ab)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _wrap_and_adjoint(p, s, radii, axis, sign, method, out, T, GT0, GT1, GT2, record, record_only, grad, of_length,
+                      tb0, tb1, tb2, vb0, vb1, vb2, ab):
+    """The wrap in gradient mode (its fan's ``T``, ``GT0..2`` kept), then either its adjoint
+    (:func:`_adjoint_core`) or, with ``record_only``, the heuristic's intermediates into ``record``."""
+    if record_only:
+        record[RECORD - 1] = 0.0
     if method == GEODESIC:
         return ellipsoid_wrap(p, s, radii, axis, sign, method, out)
     _unwrapped(p, s, out)
     pre = _prelude(p, s, radii)
     if pre[0] >= 0:
         return pre[0]
+    fac, on1, on2 = pre[1], pre[11], pre[12]
+    c1r, quad, plan = _wrap_plane(pre, axis, sign, method, T, GT0, GT1, GT2, not (on1 or on2))
+    if not record_only:
+        return _adjoint_core(pre, c1r, quad, plan, T, GT0, GT1, GT2, axis, out, grad, of_length,
+                             tb0, tb1, tb2, vb0, vb1, vb2, ab)
+    if not plan[0]:
+        return _NO_WRAP
+    out[0], out[1], out[2] = plan[17] / fac, plan[18] / fac, plan[19] / fac
+    out[3], out[4], out[5] = plan[20] / fac, plan[21] / fac, plan[22] / fac
+    out[6] = plan[23] / fac
+    if not (on1 or on2):
+        (record[0], record[1], record[2], record[3], record[4], record[5], record[6], record[7], record[8],
+         record[9], record[10], record[11], record[12], record[13], record[14], record[15], record[16],
+         record[17], record[18], record[19], record[20], record[21]) = c1r
+        record[RECORD - 1] = 1.0
+    return _MANDATORY
+
+
+#: length of a :func:`ellipsoid_wrap_record` row: the heuristic's 22 intermediates and a "recorded" flag
+RECORD = 23
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ellipsoid_wrap_record(p, s, radii, axis, sign, method, out, record, fan):
+    """:func:`~shoulder_pin.kernels.wrap_ellipsoid.ellipsoid_wrap` (``out`` to the bit) that keeps what its
+    vector–Jacobian product needs, so that :func:`ellipsoid_wrap_vjp_recorded` need not wrap again:
+    ``record`` (:data:`RECORD`,) the heuristic's ``c1`` and intermediates (``record[22]`` 1.0 where kept:
+    a MANDATORY planar wrap, neither end point on the surface), ``fan`` (4, 296) its fan's Newton ``t``
+    and ``dt/du``. Returns the wrap's code."""
+    return _wrap_and_adjoint(p, s, radii, axis, sign, method, out, fan[0], fan[1], fan[2], fan[3], record, True,
+                             record, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ellipsoid_wrap_vjp_recorded(p, s, radii, axis, sign, method, record, fan, out, grad, t1b, t2b, arcb):
+    """:func:`ellipsoid_wrap_vjp` from an :func:`ellipsoid_wrap_record` of the same segment (its fan is not
+    run again; the cut points, the quadrant rule and the planar path are). ``grad[6]`` 0.0 where nothing
+    was recorded."""
+    for i in range(7):
+        grad[i] = 0.0
+    if method == GEODESIC or record[RECORD - 1] != 1.0:
+        return _NO_WRAP
+    pre = _prelude(p, s, radii)
+    if pre[0] >= 0:
+        return pre[0]
+    a0, a1, a2 = pre[2], pre[3], pre[4]
+    c1r = (record[0], record[1], record[2], record[3], int(record[4]), record[5], record[6], record[7],
+           record[8], int(record[9]), record[10], record[11], record[12] != 0.0, record[13], record[14],
+           record[15], record[16], record[17], record[18], record[19], record[20], record[21])
+    quad = _quadrant(a0, a1, a2, c1r[0], c1r[1], c1r[2], c1r[3], axis, sign)
+    plan = _planar(a0, a1, a2, pre[5], pre[6], pre[7], pre[8], pre[9], pre[10], quad[0], quad[1], quad[2],
+                   pre[11], pre[12])
+    return _adjoint_core(pre, c1r, quad, plan, fan[0], fan[1], fan[2], fan[3], axis, out, grad, False,
+                         t1b[0], t1b[1], t1b[2], t2b[0], t2b[1], t2b[2], arcb)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _adjoint_core(pre, c1r, quad, plan, T, GT0, GT1, GT2, axis, out, grad, of_length, tb0, tb1, tb2, vb0, vb1, vb2,
+                  ab):
+    """The adjoint of one wrap from its forward intermediates (:func:`_prelude`'s ``pre``, ``_c1``'s
+    ``c1r``, ``_quadrant``'s ``quad``, ``_planar``'s ``plan``, the fan's ``T``, ``GT0..2``); writes
+    ``out`` and ``grad`` (see :func:`_ellipsoid_adjoint`). Returns the wrap's code."""
     (_code, fac, a0, a1, a2, X10, X11, X12, X20, X21, X22, on1, on2,
      R10, R11, R12, R20, R21, R22, l1, l2, D0, D1, D2) = pre
-    T = numba.carray(_stack_block(), _FAN - 2)
-    GT0 = numba.carray(_stack_block(), _FAN - 2)
-    GT1 = numba.carray(_stack_block(), _FAN - 2)
-    GT2 = numba.carray(_stack_block(), _FAN - 2)
-    c1r, quad, plan = _wrap_plane(pre, axis, sign, method, T, GT0, GT1, GT2, not (on1 or on2))
     (cp0, cp1, cp2, fw, branch, F0, F1, F2, tb, best, mub_raw, fade, faded, mub, g0, g1, g2, nv,
      H0, H1, H2, wgt) = c1r
     c0, c1, c2, mirrored, wq = quad

@@ -34,22 +34,15 @@ import math
 import numba
 
 from shoulder_pin.kernels.wrap_sphere_cylinder import (
-    GEODESIC,
-    ITERATED,
-    _TWO_PI,
     _cross,
-    ZERO6,
-    _cylinder_select,
+    _cylinder_core,
     _dot,
-    _iterate,
     _norm,
-    _slide,
     _sphere,
-    lin6,
 )
 from shoulder_pin.wrapping import MANDATORY, WRAPPED
 
-__all__ = ["cylinder_wrap_vjp", "sphere_wrap_vjp"]
+__all__ = ["cylinder_wrap_jacobian", "cylinder_wrap_vjp", "jacobian_vjp", "sphere_wrap_vjp"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -75,7 +68,7 @@ def sphere_wrap_vjp(p, s, radius, axis, sign, t1b, t2b, arcb, grad):
     """
     for i in range(7):
         grad[i] = 0.0
-    code, x0, x1, x2, y0, y1, y2, arc, _far = _sphere(p[0], p[1], p[2], s[0], s[1], s[2], radius, axis, sign)
+    code, x0, x1, x2, y0, y1, y2, _arc, _far = _sphere(p[0], p[1], p[2], s[0], s[1], s[2], radius, axis, sign)
     if code != MANDATORY and code != WRAPPED:
         return code
     p0, p1, p2, s0, s1, s2 = p[0], p[1], p[2], s[0], s[1], s[2]
@@ -90,13 +83,13 @@ def sphere_wrap_vjp(p, s, radius, axis, sign, t1b, t2b, arcb, grad):
     a0, a1, a2 = t1b[0] + k * y0, t1b[1] + k * y1, t1b[2] + k * y2
     b0, b1, b2 = t2b[0] + k * x0, t2b[1] + k * x1, t2b[2] + k * x2
     # t1: |t1|^2 = r^2, t1 . p = r^2, t1 . m = 0;  dF = A dt1 + [0, t1 . dp, (s x t1) . dp + (t1 x p) . ds]
-    l1, l2, l3, det = _solve_transposed(2.0 * x0, 2.0 * x1, 2.0 * x2, p0, p1, p2, m0, m1, m2, a0, a1, a2)
+    _l1, l2, l3, det = _solve_transposed(2.0 * x0, 2.0 * x1, 2.0 * x2, p0, p1, p2, m0, m1, m2, a0, a1, a2)
     u0, u1, u2 = _cross(s0, s1, s2, x0, x1, x2)
     w0, w1, w2 = _cross(x0, x1, x2, p0, p1, p2)
     gp0, gp1, gp2 = -(l2 * x0 + l3 * u0), -(l2 * x1 + l3 * u1), -(l2 * x2 + l3 * u2)
     gs0, gs1, gs2 = -l3 * w0, -l3 * w1, -l3 * w2
     # t2: |t2|^2 = r^2, t2 . s = r^2, t2 . m = 0;  dF = A dt2 + [0, t2 . ds, (s x t2) . dp + (t2 x p) . ds]
-    n1, n2, n3, det2 = _solve_transposed(2.0 * y0, 2.0 * y1, 2.0 * y2, s0, s1, s2, m0, m1, m2, b0, b1, b2)
+    _n1, n2, n3, det2 = _solve_transposed(2.0 * y0, 2.0 * y1, 2.0 * y2, s0, s1, s2, m0, m1, m2, b0, b1, b2)
     u0, u1, u2 = _cross(s0, s1, s2, y0, y1, y2)
     w0, w1, w2 = _cross(y0, y1, y2, p0, p1, p2)
     gp0, gp1, gp2 = gp0 - n3 * u0, gp1 - n3 * u1, gp2 - n3 * u2
@@ -109,111 +102,30 @@ def sphere_wrap_vjp(p, s, radius, axis, sign, t1b, t2b, arcb, grad):
 
 
 @_jit
-def _tangent_rate(q0, q1, x0, x1, dx0, dx1):
-    """6-wide derivative of a 2-D tangent point ``q`` (``q . q = r^2``, ``q . x = r^2``) from that of ``x``."""
-    k = 2.0 / (2.0 * (q0 * x1 - q1 * x0))
-    dqx = lin6(q0 * k, dx0, q1 * k, dx1)  # d(q . x)-part: dq = (q . dx) (2 / det) (q1, -q0)
-    return lin6(q1, dqx, 0.0, dqx), lin6(-q0, dqx, 0.0, dqx)
+def cylinder_wrap_jacobian(p, s, radius, length, axis, sign, method, out, jac):
+    """:func:`~shoulder_pin.kernels.wrap_sphere_cylinder.cylinder_wrap` (``out`` (8,) as there, to the bit)
+    and its Jacobian in one 6-wide forward-mode pass: ``jac`` (43,) receives ``dt1/d(p, s)`` (rows 0:18, one
+    row of 6 per coordinate), ``dt2/d(p, s)`` (18:36), ``d arc/d(p, s)`` (36:42) and in ``jac[42]`` 1.0
+    where they were computed (a wrap that is one), else 0.0. Returns the wrap's code."""
+    res = _cylinder_core(p[0], p[1], p[2], s[0], s[1], s[2], radius, length, axis, sign, method, True)
+    code, out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = res[:9]
+    ok, rows = res[9], res[10:]
+    for i in range(7):
+        row = rows[i]
+        for k in range(6):
+            jac[6 * i + k] = row[k]
+    jac[42] = 1.0 if ok else 0.0
+    return code
 
 
 @_jit
-def _cross_rate(A0, A1, A2, B0, B1, B2, dA0, dA1, dA2, dB0, dB1, dB2):
-    """6-wide derivative of ``A x B``."""
-    return (lin6(1.0, lin6(B2, dA1, A1, dB2), -1.0, lin6(B1, dA2, A2, dB1)),
-            lin6(1.0, lin6(B0, dA2, A2, dB0), -1.0, lin6(B2, dA0, A0, dB2)),
-            lin6(1.0, lin6(B1, dA0, A0, dB1), -1.0, lin6(B0, dA1, A1, dB0)))
-
-
-@_jit
-def _plane_height(c0, c1, c2, u0, u1, dx2, dc0, dc1, dc2, du0, du1):
-    """6-wide derivative of ``z = x2 + (c0 u0 + c1 u1) / c2`` (the height where the plane of normal ``c``
-    through ``x`` meets the axis-parallel line at horizontal offset ``-u`` from ``x``)."""
-    num = c0 * u0 + c1 * u1
-    dnum = lin6(1.0, lin6(u0, dc0, c0, du0), 1.0, lin6(u1, dc1, c1, du1))
-    return lin6(1.0, dx2, 1.0 / c2, lin6(1.0, dnum, -num / c2, dc2))
-
-
-_E = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
-      (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
-
-
-@_jit
-def _cylinder_jacobian(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
-    """``(ok, dt1 (3 x 6), dt2 (3 x 6), darc (6))``: the cylinder wrap's outputs differentiated with
-    respect to ``(p, s)``, six directions at once (6-wide forward mode)."""
-    Z = ZERO6
-    fail = (False, Z, Z, Z, Z, Z, Z, Z)
-    code, q10, q11, q20, q21, far, long_wrap, rp, rs = _cylinder_select(p0, p1, p2, s0, s1, s2, r, axis, sign)
-    if code != MANDATORY and code != WRAPPED:
-        return fail
-    z1, z2, apex_plus, acc1, acc2 = _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far)
-    half = 0.5 * length
-    if (z1 < -half or z1 > half) and (z2 < -half or z2 > half):
-        return fail
-    dp0, dp1, dp2, ds0, ds1, ds2 = _E[0], _E[1], _E[2], _E[3], _E[4], _E[5]
-    # the tangent points' xy
-    dq10, dq11 = _tangent_rate(q10, q11, p0, p1, dp0, dp1)
-    dq20, dq21 = _tangent_rate(q20, q21, s0, s1, ds0, ds1)
-    drp, drs = lin6(p0 / rp, dp0, p1 / rp, dp1), lin6(s0 / rs, ds0, s1 / rs, ds1)
-    # _slide: the apex on the axis at the height m2, its side v, the plane through p, s and the apex
-    f = rp / (rp + rs)
-    df = lin6(rs / ((rp + rs) * (rp + rs)), drp, -rp / ((rp + rs) * (rp + rs)), drs)
-    m2 = p2 + f * (s2 - p2)
-    dm2 = lin6(1.0 - f, dp2, f, ds2)
-    dm2 = lin6(1.0, dm2, s2 - p2, df)
-    P2, S2 = p2 - m2, s2 - m2
-    dP2, dS2 = lin6(1.0, dp2, -1.0, dm2), lin6(1.0, ds2, -1.0, dm2)
-    h0, h1 = -(P2 * s0 - p0 * S2), p1 * S2 - P2 * s1  # e_z x ((p - m) x (s - m)), xy
-    dh0 = lin6(-1.0, lin6(s0, dP2, P2, ds0), 1.0, lin6(S2, dp0, p0, dS2))
-    dh1 = lin6(1.0, lin6(S2, dp1, p1, dS2), -1.0, lin6(s1, dP2, P2, ds1))
-    hn = math.hypot(h0, h1)
-    v0, v1 = h0 / hn, h1 / hn
-    vd = lin6(v0, dh0, v1, dh1)
-    dv0, dv1 = lin6(1.0 / hn, dh0, -v0 / hn, vd), lin6(1.0 / hn, dh1, -v1 / hn, vd)
-    sg = r if apex_plus else -r
-    a0, a1 = sg * v0, sg * v1
-    A0, A1, A2, B0, B1, B2 = p0 - a0, p1 - a1, P2, s0 - a0, s1 - a1, S2
-    c0, c1, c2 = _cross(A0, A1, A2, B0, B1, B2)
-    dc0, dc1, dc2 = _cross_rate(A0, A1, A2, B0, B1, B2, lin6(1.0, dp0, -sg, dv0), lin6(1.0, dp1, -sg, dv1), dP2,
-                                lin6(1.0, ds0, -sg, dv0), lin6(1.0, ds1, -sg, dv1), dS2)
-    dz1, dz2 = dp2, ds2
-    if acc1:
-        dz1 = _plane_height(c0, c1, c2, p0 - q10, p1 - q11, dp2, dc0, dc1, dc2,
-                            lin6(1.0, dp0, -1.0, dq10), lin6(1.0, dp1, -1.0, dq11))
-    if acc2:
-        dz2 = _plane_height(c0, c1, c2, p0 - q20, p1 - q21, dp2, dc0, dc1, dc2,
-                            lin6(1.0, dp0, -1.0, dq20), lin6(1.0, dp1, -1.0, dq21))
-    # the sweep angle
-    Y, X = q10 * q21 - q11 * q20, _dot(q10, q11, 0.0, q20, q21, 0.0)
-    dY = lin6(1.0, lin6(q21, dq10, q10, dq21), -1.0, lin6(q20, dq11, q11, dq20))
-    dX = lin6(1.0, lin6(q20, dq10, q10, dq20), 1.0, lin6(q21, dq11, q11, dq21))
-    ths = math.atan2(Y, X)
-    sweep = -(_TWO_PI - ths) if long_wrap else ths
-    dsweep = lin6(X / (X * X + Y * Y), dY, -Y / (X * X + Y * Y), dX)
-    theta = abs(sweep)
-    dtheta = lin6(1.0 if sweep >= 0.0 else -1.0, dsweep, 0.0, dsweep)
-    if method == ITERATED:
-        z1, z2, dz1, dz2 = _iterate(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, sweep, z1, z2, r,
-                                    True, dp0, dp1, dp2, ds0, ds1, ds2, dq10, dq11, dq20, dq21, dsweep, dz1, dz2)
-    elif method == GEODESIC:
-        l1, l2 = math.sqrt(max(rp * rp - r * r, 0.0)), math.sqrt(max(rs * rs - r * r, 0.0))
-        H = l1 + r * theta + l2
-        if not (H > 0.0 and l1 > 0.0 and l2 > 0.0):
-            return fail
-        dl1, dl2 = lin6(rp / l1, drp, 0.0, drp), lin6(rs / l2, drs, 0.0, drs)
-        dH = lin6(1.0, lin6(1.0, dl1, r, dtheta), 1.0, dl2)
-        dz, l1t = s2 - p2, l1 + r * theta
-        dl1t = lin6(1.0, dl1, r, dtheta)
-        ddz = lin6(1.0, ds2, -1.0, dp2)
-        z1 = p2 + dz * l1 / H
-        z2 = p2 + dz * l1t / H
-        dz1 = lin6(1.0, dp2, 1.0, lin6(l1 / H, ddz, dz / H, lin6(1.0, dl1, -l1 / H, dH)))
-        dz2 = lin6(1.0, dp2, 1.0, lin6(l1t / H, ddz, dz / H, lin6(1.0, dl1t, -l1t / H, dH)))
-    arc = math.hypot(r * theta, z2 - z1)
-    if not arc > 0.0:
-        return fail
-    darc = lin6(r * theta * r / arc, dtheta, (z2 - z1) / arc, lin6(1.0, dz2, -1.0, dz1))
-    return True, dq10, dq11, dz1, dq20, dq21, dz2, darc
+def jacobian_vjp(jac, t1b, t2b, arcb, grad):
+    """``grad`` (7,) = the product of a :func:`cylinder_wrap_jacobian` ``jac`` with the cotangents
+    (``grad[6]`` its flag)."""
+    for k in range(6):
+        grad[k] = (t1b[0] * jac[k] + t1b[1] * jac[6 + k] + t1b[2] * jac[12 + k] + t2b[0] * jac[18 + k]
+                   + t2b[1] * jac[24 + k] + t2b[2] * jac[30 + k] + arcb * jac[36 + k])
+    grad[6] = jac[42]
 
 
 @_jit
@@ -223,14 +135,10 @@ def cylinder_wrap_vjp(p, s, radius, length, axis, sign, method, t1b, t2b, arcb, 
     Arguments as ``cylinder_wrap`` (cylinder frame, metres), then the cotangents ``t1b``, ``t2b`` (3,)
     and ``arcb``; ``grad`` (7,): see the module docstring. One 6-wide forward-mode pass. Returns ``grad[6]``.
     """
-    for i in range(7):
-        grad[i] = 0.0
-    ok, e0, e1, e2, f0, f1, f2, da = _cylinder_jacobian(p[0], p[1], p[2], s[0], s[1], s[2], radius, length, axis,
-                                                        sign, method)
-    if not ok:
-        return 0.0
+    res = _cylinder_core(p[0], p[1], p[2], s[0], s[1], s[2], radius, length, axis, sign, method, True)
+    ok, e0, e1, e2, f0, f1, f2, da = res[9:]
     for k in range(6):
-        grad[k] = (t1b[0] * e0[k] + t1b[1] * e1[k] + t1b[2] * e2[k] + t2b[0] * f0[k] + t2b[1] * f1[k]
-                   + t2b[2] * f2[k] + arcb * da[k])
-    grad[6] = 1.0
-    return 1.0
+        grad[k] = ((t1b[0] * e0[k] + t1b[1] * e1[k] + t1b[2] * e2[k] + t2b[0] * f0[k] + t2b[1] * f1[k]
+                    + t2b[2] * f2[k] + arcb * da[k]) if ok else 0.0)
+    grad[6] = 1.0 if ok else 0.0
+    return grad[6]

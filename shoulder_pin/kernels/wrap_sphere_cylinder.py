@@ -481,36 +481,141 @@ def _cylinder_select(p0, p1, p2, s0, s1, s2, r, axis, sign):
     return (MANDATORY if mandatory else WRAPPED), q10, q11, q20, q21, far, long_wrap, rp, rs
 
 
+@_jit
+def _tangent_rate(q0, q1, x0, x1, dx0, dx1):
+    """6-wide derivative of a 2-D tangent point ``q`` (``q . q = r^2``, ``q . x = r^2``) from that of ``x``:
+    ``dq = (q . dx) (2 / det) (q1, -q0)``, ``det = 2 (q0 x1 - q1 x0)``."""
+    k = 2.0 / (2.0 * (q0 * x1 - q1 * x0))
+    dqx = lin6(q0 * k, dx0, q1 * k, dx1)
+    return lin6(q1, dqx, 0.0, dqx), lin6(-q0, dqx, 0.0, dqx)
+
+
+@_jit
+def _cross_rate(A0, A1, A2, B0, B1, B2, dA0, dA1, dA2, dB0, dB1, dB2):
+    """6-wide derivative of ``A x B``."""
+    return (lin6(1.0, lin6(B2, dA1, A1, dB2), -1.0, lin6(B1, dA2, A2, dB1)),
+            lin6(1.0, lin6(B0, dA2, A2, dB0), -1.0, lin6(B2, dA0, A0, dB2)),
+            lin6(1.0, lin6(B1, dA0, A0, dB1), -1.0, lin6(B0, dA1, A1, dB0)))
+
+
+@_jit
+def _plane_height(c0, c1, c2, u0, u1, dx2, dc0, dc1, dc2, du0, du1):
+    """6-wide derivative of ``z = x2 + (c0 u0 + c1 u1) / c2`` (the height where the plane of normal ``c``
+    through ``x`` meets the axis-parallel line at horizontal offset ``-u`` from ``x``)."""
+    num = c0 * u0 + c1 * u1
+    dnum = lin6(1.0, lin6(u0, dc0, c0, du0), 1.0, lin6(u1, dc1, c1, du1))
+    return lin6(1.0, dx2, 1.0 / c2, lin6(1.0, dnum, -num / c2, dc2))
+
+
+@_jit
+def _slide_rates(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, apex_plus, acc1, acc2,
+                 dq10, dq11, dq20, dq21, drp, drs):
+    """6-wide derivatives of :func:`_slide`'s heights along its choices: the apex on the axis at the
+    height ``m2``, its side ``v``, the plane through ``p``, ``s`` and the apex (``dp`` = unit rows)."""
+    dp0, dp1, dp2, ds0, ds1, ds2 = _E[0], _E[1], _E[2], _E[3], _E[4], _E[5]
+    f = rp / (rp + rs)
+    df = lin6(rs / ((rp + rs) * (rp + rs)), drp, -rp / ((rp + rs) * (rp + rs)), drs)
+    m2 = p2 + f * (s2 - p2)
+    dm2 = lin6(1.0, lin6(1.0 - f, dp2, f, ds2), s2 - p2, df)
+    P2, S2 = p2 - m2, s2 - m2
+    dP2, dS2 = lin6(1.0, dp2, -1.0, dm2), lin6(1.0, ds2, -1.0, dm2)
+    h0, h1 = -(P2 * s0 - p0 * S2), p1 * S2 - P2 * s1  # e_z x ((p - m) x (s - m)), xy
+    dh0 = lin6(-1.0, lin6(s0, dP2, P2, ds0), 1.0, lin6(S2, dp0, p0, dS2))
+    dh1 = lin6(1.0, lin6(S2, dp1, p1, dS2), -1.0, lin6(s1, dP2, P2, ds1))
+    hn = math.hypot(h0, h1)
+    v0, v1 = h0 / hn, h1 / hn
+    vd = lin6(v0, dh0, v1, dh1)
+    dv0, dv1 = lin6(1.0 / hn, dh0, -v0 / hn, vd), lin6(1.0 / hn, dh1, -v1 / hn, vd)
+    sg = r if apex_plus else -r
+    A0, A1, A2, B0, B1, B2 = p0 - sg * v0, p1 - sg * v1, P2, s0 - sg * v0, s1 - sg * v1, S2
+    c0, c1, c2 = _cross(A0, A1, A2, B0, B1, B2)
+    dc0, dc1, dc2 = _cross_rate(A0, A1, A2, B0, B1, B2, lin6(1.0, dp0, -sg, dv0), lin6(1.0, dp1, -sg, dv1), dP2,
+                                lin6(1.0, ds0, -sg, dv0), lin6(1.0, ds1, -sg, dv1), dS2)
+    dz1, dz2 = dp2, ds2
+    if acc1:
+        dz1 = _plane_height(c0, c1, c2, p0 - q10, p1 - q11, dp2, dc0, dc1, dc2,
+                            lin6(1.0, dp0, -1.0, dq10), lin6(1.0, dp1, -1.0, dq11))
+    if acc2:
+        dz2 = _plane_height(c0, c1, c2, p0 - q20, p1 - q21, dp2, dc0, dc1, dc2,
+                            lin6(1.0, dp0, -1.0, dq20), lin6(1.0, dp1, -1.0, dq21))
+    return dz1, dz2
+
+
+#: d(p, s)/d(p, s): the six unit rows
+_E = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+      (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+
+
 @_jit_inline
-def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
-    """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)``."""
-    nw = (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+def _cylinder_core(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method, tangent):
+    """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)`` and, with ``tangent``,
+    the outputs' 6-wide derivatives with respect to ``(p, s)`` (forward mode along every step, each
+    discrete choice held): ``(ok, dt1 (3), dt2 (3), darc)``, else ``(False, ZERO6, ...)``."""
+    Z = ZERO6
     code, q10, q11, q20, q21, far, long_wrap, rp, rs = _cylinder_select(p0, p1, p2, s0, s1, s2, r, axis, sign)
     if code == INSIDE:
-        return (INSIDE, p0, p1, p2, s0, s1, s2, 0.0, 0.0)
+        return (INSIDE, p0, p1, p2, s0, s1, s2, 0.0, 0.0, False, Z, Z, Z, Z, Z, Z, Z)
     if code == NO_WRAP:
-        return nw
-    z1, z2, _apex, _acc1, _acc2 = _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far)
+        return (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0, False, Z, Z, Z, Z, Z, Z, Z)
+    z1, z2, apex_plus, acc1, acc2 = _slide(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, far)
     half = 0.5 * length
     if (z1 < -half or z1 > half) and (z2 < -half or z2 > half):
-        return nw  # OpenSim: both tangent points beyond the end caps (the code stays "no wrap")
-    ths = math.atan2(q10 * q21 - q11 * q20, _dot(q10, q11, 0.0, q20, q21, 0.0))
+        # OpenSim: both tangent points beyond the end caps (the code stays "no wrap")
+        return (NO_WRAP, p0, p1, p2, s0, s1, s2, 0.0, 0.0, False, Z, Z, Z, Z, Z, Z, Z)
+    Y, X = q10 * q21 - q11 * q20, _dot(q10, q11, 0.0, q20, q21, 0.0)
+    ths = math.atan2(Y, X)
     sweep = -(_TWO_PI - ths) if long_wrap else ths
     theta = abs(sweep)
+    ok = tangent
+    dq10 = dq11 = dq20 = dq21 = drp = drs = dz1 = dz2 = dsweep = dtheta = Z
+    if tangent:
+        dq10, dq11 = _tangent_rate(q10, q11, p0, p1, _E[0], _E[1])
+        dq20, dq21 = _tangent_rate(q20, q21, s0, s1, _E[3], _E[4])
+        drp, drs = lin6(p0 / rp, _E[0], p1 / rp, _E[1]), lin6(s0 / rs, _E[3], s1 / rs, _E[4])
+        dz1, dz2 = _slide_rates(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, rp, rs, r, apex_plus, acc1, acc2,
+                                dq10, dq11, dq20, dq21, drp, drs)
+        dY = lin6(1.0, lin6(q21, dq10, q10, dq21), -1.0, lin6(q20, dq11, q11, dq20))
+        dX = lin6(1.0, lin6(q20, dq10, q10, dq20), 1.0, lin6(q21, dq11, q11, dq21))
+        dsweep = lin6(X / (X * X + Y * Y), dY, -Y / (X * X + Y * Y), dX)
+        dtheta = lin6(1.0 if sweep >= 0.0 else -1.0, dsweep, 0.0, dsweep)
     if method == ITERATED:
-        z1, z2, _dz1, _dz2 = _iterate(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, sweep, z1, z2, r,
-                                      False, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6, ZERO6,
-                                      ZERO6, ZERO6, ZERO6)
+        z1, z2, dz1, dz2 = _iterate(p0, p1, p2, s0, s1, s2, q10, q11, q20, q21, sweep, z1, z2, r, tangent,
+                                    _E[0], _E[1], _E[2], _E[3], _E[4], _E[5], dq10, dq11, dq20, dq21, dsweep,
+                                    dz1, dz2)
     elif method == GEODESIC:  # unrolled cylinder: the path is straight in (arc length, z)
         l1 = math.sqrt(max(rp * rp - r * r, 0.0))
-        H = l1 + r * theta + math.sqrt(max(rs * rs - r * r, 0.0))
+        l2 = math.sqrt(max(rs * rs - r * r, 0.0))
+        H = l1 + r * theta + l2
         dz = s2 - p2
         if H > 0.0:
             z1 = p2 + dz * l1 / H
             z2 = p2 + dz * (l1 + r * theta) / H
+            if tangent and l1 > 0.0 and l2 > 0.0:
+                dl1 = lin6(rp / l1, drp, 0.0, drp)
+                dl1t = lin6(1.0, dl1, r, dtheta)
+                dH = lin6(1.0, dl1t, rs / l2, drs)
+                ddz = lin6(1.0, _E[5], -1.0, _E[2])
+                dz1 = lin6(1.0, _E[2], 1.0, lin6(l1 / H, ddz, dz / H, lin6(1.0, dl1, -l1 / H, dH)))
+                dz2 = lin6(1.0, _E[2], 1.0, lin6((l1 + r * theta) / H, ddz, dz / H,
+                                                 lin6(1.0, dl1t, -(l1 + r * theta) / H, dH)))
+            else:
+                ok = False
         else:
             z1, z2 = p2, s2
-    return (code, q10, q11, 0.0 + z1, q20, q21, 0.0 + z2, math.hypot(r * theta, z2 - z1), sweep)
+            ok = False
+    arc = math.hypot(r * theta, z2 - z1)
+    darc = Z
+    if tangent and arc > 0.0:
+        darc = lin6(r * theta * r / arc, dtheta, (z2 - z1) / arc, lin6(1.0, dz2, -1.0, dz1))
+    elif tangent:
+        ok = False
+    return (code, q10, q11, 0.0 + z1, q20, q21, 0.0 + z2, arc, sweep, ok, dq10, dq11, dz1, dq20, dq21, dz2, darc)
+
+
+@_jit_inline
+def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
+    """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)``."""
+    return _cylinder_core(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method, False)[:9]
 
 
 @numba.njit(_CYLINDER_SIG, **_OPTIONS)
