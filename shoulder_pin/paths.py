@@ -34,19 +34,21 @@ last computed tangent points (where the arcs start and end).
 Moment arms: OpenSim's planar ellipsoid wrap is not a shortest path, so its length is no envelope;
 for a muscle whose only wrap object is such an ellipsoid the exact gradient of the wrapped length
 (:mod:`shoulder_pin.kernels.wrap_ellipsoid_gradient`) is added at the segment's two ends
-(``MusclePaths.corrections``), and its moment arms equal ``-dL/dq``. With two wrap objects and stale
-points the length is not an envelope either: for Infraspinatus_I/S and Subscapularis_M the envelope
-formula (on ``points`` or ``points_latest``), which those six muscles keep, differs from ``-dL/dq`` of
-these lengths by up to ~35 mm at some postures. OpenSim has the same inconsistency: its
-``computeMomentArm`` (``GeometryPath::addInEquivalentForces``: directions between the stale ground
-locations, applied at the latest local locations) differs from finite differences of its own length
-by up to ~12 mm for Infraspinatus_I; the envelope formula on ``points`` is within ~0.1 mm of it at most
-postures, ~1-2 mm at some.
+(``MusclePaths.corrections``). With two wrap objects and stale points the length is not an envelope
+either: the compiled wrap loop records each evaluation a pass keeps, and the reverse pass of
+:mod:`shoulder_pin.kernels.path_adjoint` turns the length's gradient into extra point forces
+(``MusclePaths.extra_forces``). So every muscle's moment arms equal ``-dL/dq`` of these lengths (the
+envelope formula, which those six muscles kept before, was up to ~35 mm off for Infraspinatus_I).
+OpenSim's own ``computeMomentArm`` (``GeometryPath::addInEquivalentForces``: directions between the
+stale ground locations, applied at the latest local locations) is the envelope formula, and differs
+from finite differences of its own length by up to ~13 mm for Infraspinatus_I.
 
 Engines: :func:`compute_paths` runs the "opensim" mode in the compiled kernels of
-:mod:`shoulder_pin.kernels` (``engine="compiled"``, the default: :func:`path_workspace`, ~70 µs for 33
-muscles) or in the vectorised numpy code below (``engine="numpy"``, the reference the kernels are tested
-against, ~7 ms). Both follow exactly the rules above; the "shortest" mode runs in numpy only.
+:mod:`shoulder_pin.kernels` (``engine="compiled"``, the default: :func:`path_workspace`, ~160 µs for 33
+muscles with the exact gradients on one thread, ~105 µs on two) or in the vectorised numpy code below (``engine="numpy"``, the reference the kernels are tested
+against, ~7 ms). Both follow exactly the rules above. The kernels run the muscles on numba's threads
+where that is safe (:func:`shoulder_pin.kernels.workspace.parallel_available`; ``SHOULDER_PIN_THREADS=1``
+forces one thread), with the same results to the bit.
 
 Tangent points belong to their obstacle's body (for moment arms). In the numpy engine each muscle runs
 OpenSim's loop on its own; the wraps of all muscles that next need the same obstacle type (sphere / cylinder /
@@ -342,15 +344,16 @@ def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engi
 
     ``mode="opensim"`` (default) reproduces OpenSim 4.6's lengths (to 0.01 mm): its ellipsoid
     algorithm, its cylinder iterates and its cached first-pass tangent points in two-wrap paths. Those
-    lengths are not shortest paths, so the analytic moment arms (the envelope formula, as OpenSim's own
-    ``computeMomentArm``) differ from −dL/dq for ellipsoid-wrapped and two-wrap muscles (by up to a few
-    mm). ``mode="shortest"`` makes every wrap an exact geodesic with fresh tangent points: moment arms
-    then equal −dL/dq exactly, and lengths differ from OpenSim's (by up to ~1 cm on large wraps); slower.
+    lengths are not shortest paths; the paths carry the rest of their exact gradient
+    (``corrections``, ``extra_forces``), so the moment arms equal −dL/dq for every muscle (OpenSim's
+    own ``computeMomentArm``, the envelope formula, does not: up to ~13 mm off). ``mode="shortest"``
+    makes every wrap an exact geodesic with fresh tangent points (lengths differ from OpenSim's by up
+    to ~8 mm in the two-wrap paths); slower.
 
     ``engine="compiled"`` (default) runs the "opensim" mode in the numba kernels of
-    :mod:`shoulder_pin.kernels` (the same rules, equal to the numpy reference to round-off, ~100× faster);
-    ``engine="numpy"`` runs the vectorised numpy reference. The "shortest" mode's geodesic ellipsoid
-    exists in numpy only, so it always runs there.
+    :mod:`shoulder_pin.kernels` (the same rules, equal to the numpy reference to round-off, ~60× faster);
+    ``engine="numpy"`` runs the vectorised numpy reference (its two-wrap gradient terms still come from
+    the kernels' tape).
     """
     if engine not in ENGINES:
         raise WrappingError(f"unknown path engine {engine!r}; valid engines are: {', '.join(ENGINES)}")

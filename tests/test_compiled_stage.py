@@ -323,7 +323,7 @@ def _assert_equal_rel(actual, expected, what, tol=FILL_TOL):
 
 @pytest.mark.parametrize("name", list(OPTIONS))
 def test_realtime_fill_equals_build_problem(model, postures, name):
-    # measured (relative): C 4e-13, u 4e-13 (rmr cone), F0 2e-14, A and b 1e-14, H, G 3e-15
+    # measured (relative): u 1.6e-11 (reserves), C 4e-13, F0 2e-14, A and b 1e-14, H, G 3e-15
     options = OPTIONS[name]
     rp = RealtimeProblem(model, options)
     contact_states = set()
@@ -584,6 +584,25 @@ def test_parallel_path_kernel_equals_serial_to_the_bit(model, postures):
             ws.run(R, t, q_elv)
         for name in ("lengths", "seen", "counts", "nodes", "tape_count", "xf_count", "xf_pos", "xf_force", "xf_body"):
             np.testing.assert_array_equal(getattr(serial, name), getattr(parallel, name), err_msg=name)
+
+
+def test_balance_deals_the_costliest_first_into_equal_count_blocks():
+    """The threads' order: a permutation whose contiguous blocks (prange's static schedule) have nearly
+    equal counts and, dealt costliest first, loads within the largest single cost of each other."""
+    from shoulder_pin.kernels.paths import balance
+
+    rng = np.random.default_rng(3)
+    for n, k in ((33, 2), (33, 3), (7, 2), (5, 8)):
+        work = rng.exponential(5.0, n)
+        work[0] = 50.0  # one muscle as costly as Infraspinatus_I
+        order = np.zeros(n, dtype=np.int64)
+        balance(work, order, k, np.zeros(k), np.zeros(2 * k + n, dtype=np.int64))
+        assert sorted(order.tolist()) == list(range(n))
+        kk = min(k, n)
+        sizes = [n // kk + (1 if b < n % kk else 0) for b in range(kk)]
+        loads = [work[order[sum(sizes[:b]):sum(sizes[:b + 1])]].sum() for b in range(kk)]
+        assert max(sizes) - min(sizes) <= 1
+        assert max(loads) - min(loads) <= work.max() + 1e-12, (loads, work.max())
 
 
 def test_forked_child_computes_paths_serially(model):

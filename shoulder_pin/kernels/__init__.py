@@ -5,13 +5,15 @@ The numpy modules (:mod:`shoulder_pin.wrapping`, :mod:`shoulder_pin.wrap_ellipso
 readable reference and hold what runs off the hot path (drawing, the equilibrium passive mode, LP
 criteria); the kernels compute the same numbers point by point without numpy temporaries (both path
 modes, "opensim" and "shortest") and are tested against the reference to round-off. Modules: wrapping
-(``wrap_sphere_cylinder``, ``wrap_ellipsoid``), ``paths`` (OpenSim's wrap loop), ``arms`` (moment arms,
-capacity, generalized forces), ``gh`` (the source's GH coordinates), ``kinematics`` (joint and frame
-placements), ``statics`` (contacts and the QP fill), ``workspace`` (plan arrays and buffers).
+(``wrap_sphere_cylinder``, ``wrap_ellipsoid``) and its derivatives (``wrap_ellipsoid_gradient``,
+``wrap_jacobian``), ``paths`` (OpenSim's wrap loop, one muscle per iteration, serial or threaded),
+``path_adjoint`` (the reverse pass of two-wrap paths), ``arms`` (moment arms, capacity, generalized
+forces), ``gh`` (the source's GH coordinates), ``kinematics`` (joint and frame placements),
+``statics`` (contacts and the QP fill), ``workspace`` (plan arrays, buffers, the thread choice).
 
-Every kernel is ``@njit(cache=True)``: the first call on a machine compiles them (about 10 s in all)
+Every kernel is ``@njit(cache=True)``: the first call on a machine compiles them (about a minute in all)
 and caches the machine code in ``__pycache__`` beside the modules; later processes load it in
-~0.2 s. numba keys a cache entry on its own file only, so a kernel calling a kernel of another file
+under a second. numba keys a cache entry on its own file only, so a kernel calling a kernel of another file
 would keep stale code after that file changes: :func:`_invalidate_stale_cache` below drops every
 kernel cache when any kernel source changed (a stamp of their hashes), before anything compiles.
 """

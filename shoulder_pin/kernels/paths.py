@@ -30,7 +30,7 @@ from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_jacobian
 from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
 
 __all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths",
-           "assemble_paths_parallel", "wrap_gradients"]
+           "assemble_paths_parallel", "balance", "wrap_gradients"]
 
 KIND_SPHERE, KIND_CYLINDER, KIND_ELLIPSOID = 0, 1, 2
 #: return values of :func:`assemble_paths`
@@ -154,7 +154,7 @@ def _assemble(R, t, q_elv,
               tape_count, adj,
               xf_start, xf_count, xf_body, xf_node, xf_pos, xf_force, corr, corr_body, status, muscle_order,
               with_arms, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, arm_scratch, arms,
-              subtree):
+              subtree, work, n_blocks, balance_load, balance_index):
     """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
 
     Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
@@ -197,6 +197,7 @@ def _assemble(R, t, q_elv,
     n_pts = point_body.shape[0]
     for slot_in_order in prange(counts.shape[0]):
         m = muscle_order[slot_in_order]  # a permutation that balances prange's static blocks (same results in any order)
+        units = _UNIT_BASE  # this muscle's work, in µs of the 2-core dev machine (for the next call's order)
         # this muscle's scratch rows (muscles are independent: prange may spread them over threads)
         order, results = order_rows[m], result_rows[m]
         P, S, out, best_out, grad = (scratch[m, 0:3], scratch[m, 3:6], scratch[m, 6:14], scratch[m, 14:27],
@@ -247,6 +248,7 @@ def _assemble(R, t, q_elv,
                     else:
                         code = _wrap(slot_kind[g], slot_method[g], slot_axis[g], slot_sign[g], slot_dims[g], P, S,
                                      out, slot_gradient[g], grad)
+                    units += _work_units(code, slot_kind[g], jac_mode or record_mode, slot_gradient[g])
                     if code != _MANDATORY and code != _WRAPPED:
                         continue
                     # tangent points back in the thorax frame
@@ -335,6 +337,7 @@ def _assemble(R, t, q_elv,
                                slot_grad, False, corr, corr_body)
         xf_count[m] = 0
         if status[m] == OK and tape_muscle[m]:
+            units += _UNIT_ADJOINT * tape_count[m]
             muscle_adjoint(m, nodes, counts, seen, n_pts, node_body, tape, tape_ends, tape_jac, tape_record, tape_fan,
                            tape_start, tape_count, version,
                            arc_version, slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_dims,
@@ -344,10 +347,68 @@ def _assemble(R, t, q_elv,
             muscle_arms(m, nodes, counts, seen, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count,
                         xf_body, xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes,
                         dqelv_domega, arm_scratch[m, 0:5], arm_scratch[m, 5], arm_scratch[m, 6], arms, subtree)
+        work[m] = 0.7 * work[m] + 0.3 * units  # a running mean along the calls
+    balance(work, muscle_order, n_blocks, balance_load, balance_index)
     for m in range(counts.shape[0]):
         if status[m] != OK:
             return NOT_FINITE
     return OK
+
+
+#: work units [µs] (2-core dev machine, bench trajectory): a muscle's bookkeeping, a wrap that misses, an
+#: ellipsoid wrap / with its gradient or record, a cylinder / with its Jacobian, a sphere, an adjoint entry
+_UNIT_BASE, _UNIT_MISS, _UNIT_ELLIPSOID, _UNIT_ELLIPSOID_GRAD = 0.3, 0.1, 4.3, 7.5
+_UNIT_CYLINDER, _UNIT_CYLINDER_JAC, _UNIT_SPHERE, _UNIT_ADJOINT = 1.3, 2.4, 0.2, 2.0
+
+
+@njit(cache=True)
+def _work_units(code, kind, taped, gradient):
+    """The rough cost of one wrap evaluation (for the threads' balance only)."""
+    if code != _MANDATORY and code != _WRAPPED:
+        return _UNIT_MISS
+    if kind == KIND_ELLIPSOID:
+        return _UNIT_ELLIPSOID_GRAD if taped or gradient else _UNIT_ELLIPSOID
+    if kind == KIND_CYLINDER:
+        return _UNIT_CYLINDER_JAC if taped else _UNIT_CYLINDER
+    return _UNIT_SPHERE
+
+
+@njit(cache=True)
+def balance(work, order, n_blocks, load, index):
+    """Rewrite ``order`` so that prange's static schedule (``n_blocks`` contiguous blocks of nearly equal
+    count) gives each thread a nearly equal sum of ``work``: costliest first, each into the least
+    loaded block with room (longest-processing-time first). Results do not depend on the order.
+    Scratch: ``load`` (>= n_blocks,) float, ``index`` (>= 2 n_blocks + n,) int."""
+    n = work.shape[0]
+    k = max(1, min(n_blocks, n))
+    fill, start, placed = index[0:k], index[k:2 * k], index[2 * k:2 * k + n]
+    for i in range(n):  # order = muscles by decreasing work (insertion sort; n ~ 33)
+        order[i] = i
+    for i in range(1, n):
+        x = order[i]
+        j = i - 1
+        while j >= 0 and work[order[j]] < work[x]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = x
+    start[0] = 0
+    for b in range(k):
+        load[b] = 0.0
+        fill[b] = 0
+        if b > 0:
+            start[b] = start[b - 1] + n // k + (1 if b - 1 < n % k else 0)
+    for i in range(n):
+        m = order[i]
+        best = -1
+        for b in range(k):
+            room = n // k + (1 if b < n % k else 0)
+            if fill[b] < room and (best < 0 or load[b] < load[best]):
+                best = b
+        placed[start[best] + fill[best]] = m
+        fill[best] += 1
+        load[best] += work[m]
+    for i in range(n):
+        order[i] = placed[i]
 
 
 def _compiled(name: str, parallel: bool):

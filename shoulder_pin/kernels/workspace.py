@@ -5,6 +5,15 @@ take and owns every output buffer, so that :meth:`PathWorkspace.run` allocates n
 ``lengths`` (m,) [m], the node lists and locations, and, with :meth:`PathWorkspace.moment_arms`,
 ``arms`` (11, m) [m], ``subtree`` (3, 3, m) and, with :meth:`PathWorkspace.capacity`, ``f_act`` and
 ``f_pas`` (m,) [N]. The arrays are overwritten by the next call: copy what must outlive it.
+
+Threads: each muscle's path (and reverse pass, corrections and, given joint frames, moment arms)
+touches only its own rows, so :meth:`PathWorkspace.run` runs them on numba's threads
+(:func:`~shoulder_pin.kernels.paths.assemble_paths_parallel`; each run deals the muscles into the
+threads' blocks by the work they did in the previous runs, :func:`~shoulder_pin.kernels.paths.balance`) where
+:func:`parallel_available` says it is safe, and serially otherwise; the results are the same to the
+bit. ``SHOULDER_PIN_THREADS=1`` (read at import) forces one thread; a forked child (a process-pool
+worker) always runs serially, because GNU OpenMP is not fork-safe. numba's own ``NUMBA_NUM_THREADS``
+sets how many threads there are.
 """
 
 from __future__ import annotations
@@ -68,21 +77,6 @@ def parallel_available() -> bool:
             _probe(np.zeros(2))
             _LAYER_SAFE = numba.threading_layer() in ("omp", "tbb")
     return _LAYER_SAFE
-
-
-def _balanced_order(cost: np.ndarray, n_threads: int) -> np.ndarray:
-    """A permutation of the muscles for ``prange``, whose static schedule gives each of ``n_threads``
-    one contiguous block of (nearly) equal count: the costliest first, each to the least loaded block
-    that still has room."""
-    n = len(cost)
-    k = max(1, min(int(n_threads), n))
-    room = [n // k + (1 if b < n % k else 0) for b in range(k)]
-    load, blocks = [0.0] * k, [[] for _ in range(k)]
-    for m in np.argsort(-cost, kind="stable").tolist():
-        b = min((b for b in range(k) if len(blocks[b]) < room[b]), key=lambda b: load[b])
-        blocks[b].append(m)
-        load[b] += float(cost[m])
-    return np.array([m for blk in blocks for m in blk], dtype=np.int64)
 
 
 class PathWorkspace:
@@ -168,7 +162,13 @@ class PathWorkspace:
         self.xf_node = np.zeros(4 * n_tape, dtype=np.int64)
         self.xf_pos, self.xf_force = np.zeros((4 * n_tape, 3)), np.zeros((4 * n_tape, 3))
         self.parallel = parallel_available() if parallel is None else bool(parallel) and parallel_available()
-        self.muscle_order = _balanced_order(self._cost_estimate(n_wraps), numba.get_num_threads())
+        # the order prange's blocks take the muscles in, rebalanced by each run from the work it measured
+        self._work = self._cost_estimate(n_wraps)
+        self._n_blocks = max(1, int(numba.get_num_threads()))
+        self._balance_load = np.zeros(self._n_blocks)
+        self._balance_index = np.zeros(2 * self._n_blocks + n_mus, dtype=np.int64)
+        self.muscle_order = np.arange(n_mus, dtype=np.int64)
+        _paths.balance(self._work, self.muscle_order, self._n_blocks, self._balance_load, self._balance_index)
         self._grad, self._out = np.zeros(7), np.zeros(7)
         self.arms = np.zeros((11, n_mus))
         self.subtree = np.zeros((3, 3, n_mus))
@@ -209,7 +209,8 @@ class PathWorkspace:
             self.tape_record, self.tape_fan, self.tape_start,
             self.tape_count, self._adj, self.xf_start, self.xf_count, self.xf_body, self.xf_node, self.xf_pos,
             self.xf_force, self.corr, self.corr_body, self.status, self.muscle_order, with_arms, *frames,
-            self._arm_scratch, self.arms, self.subtree)
+            self._arm_scratch, self.arms, self.subtree, self._work, self._n_blocks, self._balance_load,
+            self._balance_index)
         self.arms_current = with_arms and status == _paths.OK
         if status != _paths.OK:
             raise WrappingError("muscle path points or lengths are not finite at this posture")

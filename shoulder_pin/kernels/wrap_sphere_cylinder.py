@@ -71,7 +71,6 @@ _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}  # numpy error
 _jit = numba.njit(**_OPTIONS)
 #: the scalar cores are inlined into their array wrappers (one function, no status check / refcounting)
 _jit_inline = numba.njit(inline="always", **_OPTIONS)
-_jit_inline_helper = _jit_inline
 #: the public kernels are compiled eagerly (at import, or loaded from the cache) for these types
 _SPHERE_SIG = "int64(float64[:], float64[:], float64, int64, int64, float64[:])"
 _CYLINDER_SIG = "int64(float64[:], float64[:], float64, float64, int64, int64, int64, float64[:])"
@@ -130,7 +129,7 @@ def _clip1(x):
 ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-@_jit_inline_helper
+@_jit
 def lin6(a, X, b, Y):
     """``a X + b Y`` for 6-wide derivatives ``X``, ``Y``."""
     return (a * X[0] + b * Y[0], a * X[1] + b * Y[1], a * X[2] + b * Y[2],
@@ -546,7 +545,7 @@ _E = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0,
       (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
 
 
-@_jit_inline
+@_jit
 def _cylinder_core(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method, tangent):
     """Scalar core of :func:`cylinder_wrap`: ``(code, t1 (3), t2 (3), arc, sweep)`` and, with ``tangent``,
     the outputs' 6-wide derivatives with respect to ``(p, s)`` (forward mode along every step, each
