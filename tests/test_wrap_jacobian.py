@@ -17,7 +17,11 @@ import pytest
 from shoulder_pin.kernels import wrap_sphere_cylinder as SC
 from shoulder_pin.kernels.wrap_ellipsoid import HYBRID, MIDPOINT, ellipsoid_wrap
 from shoulder_pin.kernels.wrap_ellipsoid_gradient import ellipsoid_wrap_vjp
-from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_vjp, sphere_wrap_vjp
+from shoulder_pin.kernels.wrap_jacobian import (
+    cylinder_wrap_jacobian,
+    jacobian_vjp,
+    sphere_wrap_vjp,
+)
 from shoulder_pin.wrapping import MANDATORY, WRAPPED
 
 STEPS = (1e-6, 1e-7)  # [m]
@@ -45,8 +49,10 @@ def _vjp(kind, x, args, t1b, t2b, arcb):
     grad = np.zeros(7)
     if kind == "sphere":
         sphere_wrap_vjp(x[:3], x[3:], *args, t1b, t2b, arcb, grad)
-    elif kind == "cylinder":
-        cylinder_wrap_vjp(x[:3], x[3:], *args, t1b, t2b, arcb, grad)
+    elif kind == "cylinder":  # the Jacobian the path kernel records with the wrap, then its product
+        jac = np.zeros(43)
+        cylinder_wrap_jacobian(x[:3], x[3:], *args, np.zeros(8), jac)
+        jacobian_vjp(jac, t1b, t2b, arcb, grad)
     else:
         ellipsoid_wrap_vjp(x[:3], x[3:], *args, np.zeros(7), grad, t1b, t2b, arcb)
     return grad
@@ -134,15 +140,14 @@ def test_sphere_product_against_the_closed_form_arc():
 def test_fused_forms_equal_the_wraps_and_their_products():
     """The forms the path kernel uses (the wrap and its derivative data in one pass): the cylinder's
     Jacobian (cylinder_wrap_jacobian) and the ellipsoid's record (ellipsoid_wrap_record) give the wraps'
-    outputs to the bit, and their products equal the stand-alone products to the bit."""
+    outputs to the bit; the ellipsoid's recorded product equals its stand-alone product to the bit (the
+    cylinder's product is the one test_product_equals_finite_differences checks)."""
     from shoulder_pin.kernels.wrap_ellipsoid import _FAN
     from shoulder_pin.kernels.wrap_ellipsoid_gradient import (
         RECORD,
         ellipsoid_wrap_record,
         ellipsoid_wrap_vjp_recorded,
     )
-    from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_jacobian, jacobian_vjp
-
     rng = np.random.default_rng(5)
     n_cyl = n_ell = 0
     for kind, args, scale in CASES:
@@ -153,19 +158,17 @@ def test_fused_forms_equal_the_wraps_and_their_products():
             x = np.concatenate([p, -p + rng.normal(size=3) * 0.7 * scale])
             code, ref = FORWARD[kind](x, args)
             t1b, t2b, arcb = rng.normal(size=3), rng.normal(size=3), float(rng.normal())
-            g_ref, g = _vjp(kind, x, args, t1b, t2b, arcb), np.zeros(7)
+            g = np.zeros(7)
             if kind == "cylinder":
                 out, jac = np.zeros(8), np.zeros(43)
                 assert cylinder_wrap_jacobian(x[:3], x[3:], *args, out, jac) == code
                 np.testing.assert_array_equal(out[:7], ref)
-                jacobian_vjp(jac, t1b, t2b, arcb, g)
-                np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-12)
                 n_cyl += jac[42] == 1.0
             else:
                 out, record, fan = np.zeros(7), np.zeros(RECORD), np.zeros((4, _FAN - 2))
                 assert ellipsoid_wrap_record(x[:3], x[3:], *args, out, record, fan) == code
                 np.testing.assert_array_equal(out, ref)
                 ellipsoid_wrap_vjp_recorded(x[:3], x[3:], *args, record, fan, np.zeros(7), g, t1b, t2b, arcb)
-                np.testing.assert_array_equal(g, g_ref)
+                np.testing.assert_array_equal(g, _vjp(kind, x, args, t1b, t2b, arcb))
                 n_ell += record[RECORD - 1] == 1.0
     assert n_cyl >= 50 and n_ell >= 50, (n_cyl, n_ell)

@@ -30,7 +30,7 @@ from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_jacobian
 from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
 
 __all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths",
-           "assemble_paths_parallel", "balance", "wrap_gradients"]
+           "assemble_paths_parallel", "balance", "wrap_gradients", "wrap_units"]
 
 KIND_SPHERE, KIND_CYLINDER, KIND_ELLIPSOID = 0, 1, 2
 #: return values of :func:`assemble_paths`
@@ -366,6 +366,12 @@ def _work_units(code, kind, taped, gradient):
     """The rough cost of one wrap evaluation (for the threads' balance only)."""
     if code != _MANDATORY and code != _WRAPPED:
         return _UNIT_MISS
+    return wrap_units(kind, taped, gradient)
+
+
+@njit(cache=True)
+def wrap_units(kind, taped, gradient):
+    """The rough cost [µs] of one wrap that wraps, by obstacle kind, with or without its derivative data."""
     if kind == KIND_ELLIPSOID:
         return _UNIT_ELLIPSOID_GRAD if taped or gradient else _UNIT_ELLIPSOID
     if kind == KIND_CYLINDER:
@@ -478,8 +484,9 @@ def _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient,
 
 @njit(cache=True)
 def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
-                   slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr, corr_body):
-    """Exact length gradients where OpenSim's ellipsoid wrap is not an envelope (thorax frame).
+                   slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, corr, corr_body):
+    """Exact length gradients where OpenSim's ellipsoid wrap is not an envelope (thorax frame), for paths
+    assembled elsewhere (the numpy engine; :func:`assemble_paths` fills ``corr`` itself, muscle by muscle).
 
     For every muscle whose one wrap object is an ellipsoid wrapped by the planar "hybrid" or "midpoint"
     method (``slot_gradient``, as :func:`assemble_paths` takes it), the segment's end nodes ``a``
@@ -489,14 +496,12 @@ def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_m
     on ``x`` relative to the obstacle, so the node's body feels ``corr[x]`` and the obstacle's body
     ``-corr[x]`` at the same place; ``corr_body[x]`` is that body (-1 elsewhere). ``nodes``/``counts``/
     ``pos``: the paths (``pos`` their ``seen`` locations); ``Ro``, ``to``: the obstacle frames. The
-    gradients are those :func:`assemble_paths` left in ``slot_grad`` (it fills ``corr`` itself, muscle
-    by muscle), or, with ``compute`` (paths assembled elsewhere, e.g. by the numpy engine), computed here
-    into it. ``P``, ``S`` (3,), ``out``, ``grad`` (7,): scratch.
+    gradients are computed here, into ``slot_grad``. ``P``, ``S`` (3,), ``out``, ``grad`` (7,): scratch.
     """
     for x in range(corr.shape[0]):
         corr[x, 0] = corr[x, 1] = corr[x, 2] = 0.0
         corr_body[x] = -1
     for m in range(counts.shape[0]):
         _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
-                           slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr,
+                           slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, True, corr,
                            corr_body)

@@ -180,12 +180,12 @@ class PathWorkspace:
         self.f_act, self.f_pas, self.fibre_length = np.zeros(n_mus), np.zeros(n_mus), np.zeros(n_mus)
 
     def _cost_estimate(self, n_wraps: np.ndarray) -> np.ndarray:
-        """Rough cost [µs] of each muscle's path on the 2-core dev machine (wrap kind, exact gradient,
-        tape), only to balance the threads."""
-        wrap_cost = np.select([self.slot_kind == _paths.KIND_SPHERE, self.slot_kind == _paths.KIND_CYLINDER],
-                              [0.3, 1.5], 4.5) * (1.0 + self.slot_gradient)
-        cost = 0.3 + np.add.reduceat(np.append(wrap_cost, 0.0), self.slot_offset[:-1]) * (n_wraps > 0)
-        return np.where(self.tape_muscle, 3.0 * cost, cost)
+        """Each muscle's work before the first run (the kernel's units, every wrap wrapping, two passes
+        where taped), only to balance the threads until the runs measure it."""
+        taped = np.repeat(self.tape_muscle, n_wraps)
+        wrap_cost = np.array([_paths.wrap_units(k, t, g) for k, t, g in zip(self.slot_kind, taped, self.slot_gradient)])
+        cost = _paths._UNIT_BASE + np.add.reduceat(np.append(wrap_cost, 0.0), self.slot_offset[:-1]) * (n_wraps > 0)
+        return np.where(self.tape_muscle, 2.0 * cost, cost)
 
     def run(self, R: np.ndarray, t: np.ndarray, q_elv: float, joint_frames: tuple | None = None) -> np.ndarray:
         """All paths for body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) [m] in the thorax frame
@@ -216,16 +216,14 @@ class PathWorkspace:
             raise WrappingError("muscle path points or lengths are not finite at this posture")
         return self.lengths
 
-    def gradients(self, nodes: np.ndarray, counts: np.ndarray, pos: np.ndarray, Ro: np.ndarray, to: np.ndarray,
-                  compute: bool = True) -> None:
+    def gradients(self, nodes: np.ndarray, counts: np.ndarray, pos: np.ndarray, Ro: np.ndarray, to: np.ndarray) -> None:
         """Fill :attr:`corr` / :attr:`corr_body` (:func:`shoulder_pin.kernels.paths.wrap_gradients`) for
         paths ``nodes`` (m, width), ``counts`` (m,), node locations ``pos`` (N, 3) and obstacle frames
         ``Ro`` (O, 3, 3), ``to`` (O, 3) in the thorax frame [m] computed elsewhere (e.g. by the numpy
-        engine; :meth:`run` fills them itself); ``compute=False``: from the gradients :meth:`run` left."""
+        engine; :meth:`run` fills them itself)."""
         _paths.wrap_gradients(nodes, counts, pos, self.n_points, self.slot_offset, self.slot_gradient, self.slot_method,
                               self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body,
-                              Ro, to, self.P, self.S, self._out, self._grad, self.slot_grad, bool(compute),
-                              self.corr, self.corr_body)
+                              Ro, to, self.P, self.S, self._out, self._grad, self.slot_grad, self.corr, self.corr_body)
 
     def moment_arms(self, joint_rotation: np.ndarray, joint_centre: np.ndarray, joint_child: np.ndarray,
                     forearm_axes: np.ndarray, dqelv_domega: np.ndarray) -> np.ndarray:

@@ -13,7 +13,8 @@ product: given cotangents ``t1b``, ``t2b`` (3,) and ``arcb`` (scalar), ``grad[0:
   centre (``t1 . (p x s) = 0``); ``t2`` likewise from ``s``. Their derivatives follow by implicit
   differentiation of these three equations, the arc ``r acos(t1 . t2 / r^2)`` (or OpenSim's far-side
   ``-r (2 pi - acos)``, same derivative) by the chain rule.
-* **Cylinder** (:func:`cylinder_wrap_vjp`): OpenSim's tangent points are not exact: their xy parts are
+* **Cylinder** (:func:`cylinder_wrap_jacobian`, computed with the wrap; :func:`jacobian_vjp` the
+  product): OpenSim's tangent points are not exact: their xy parts are
   the 2-D tangents (``q . q = r^2``, ``q . x = r^2``, differentiated implicitly), their heights come
   from the plane through ``p``, ``s`` and an apex on the axis (``_slide``) and then from the 0.1 deg
   iteration (``_iterate``), which runs a floor-counted number of 1.5x slides. The heights are
@@ -24,7 +25,7 @@ product: given cotangents ``t1b``, ``t2b`` (3,) and ``arcb`` (scalar), ``grad[0:
 The degenerate cases (a segment through the sphere's centre, an arc of 0 or pi on the sphere,
 a cylinder wrap that is not one) give no product (``grad[6] = 0``); elsewhere ``grad[6] = 1``.
 Allocation-free, ``error_model="numpy"``. Tested against central differences of the wraps
-(``tests/test_wrap_gradient.py``).
+(``tests/test_wrap_jacobian.py``).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from shoulder_pin.kernels.wrap_sphere_cylinder import (
 )
 from shoulder_pin.wrapping import MANDATORY, WRAPPED
 
-__all__ = ["cylinder_wrap_jacobian", "cylinder_wrap_vjp", "jacobian_vjp", "sphere_wrap_vjp"]
+__all__ = ["cylinder_wrap_jacobian", "jacobian_vjp", "sphere_wrap_vjp"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -126,19 +127,3 @@ def jacobian_vjp(jac, t1b, t2b, arcb, grad):
         grad[k] = (t1b[0] * jac[k] + t1b[1] * jac[6 + k] + t1b[2] * jac[12 + k] + t2b[0] * jac[18 + k]
                    + t2b[1] * jac[24 + k] + t2b[2] * jac[30 + k] + arcb * jac[36 + k])
     grad[6] = jac[42]
-
-
-@_jit
-def cylinder_wrap_vjp(p, s, radius, length, axis, sign, method, t1b, t2b, arcb, grad):
-    """Vector–Jacobian product of :func:`~shoulder_pin.kernels.wrap_sphere_cylinder.cylinder_wrap`.
-
-    Arguments as ``cylinder_wrap`` (cylinder frame, metres), then the cotangents ``t1b``, ``t2b`` (3,)
-    and ``arcb``; ``grad`` (7,): see the module docstring. One 6-wide forward-mode pass. Returns ``grad[6]``.
-    """
-    res = _cylinder_core(p[0], p[1], p[2], s[0], s[1], s[2], radius, length, axis, sign, method, True)
-    ok, e0, e1, e2, f0, f1, f2, da = res[9:]
-    for k in range(6):
-        grad[k] = ((t1b[0] * e0[k] + t1b[1] * e1[k] + t1b[2] * e2[k] + t2b[0] * f0[k] + t2b[1] * f1[k]
-                    + t2b[2] * f2[k] + arcb * da[k]) if ok else 0.0)
-    grad[6] = 1.0 if ok else 0.0
-    return grad[6]
