@@ -88,7 +88,7 @@ def _realtime_stages(rt: RealtimeSolver, qs: list[np.ndarray], loads: list) -> d
         t4 = clock()
         pr.assemble(loads)
         t5 = clock()
-        rt._solve_qp()
+        rt.driver.solve()
         t6 = clock()
         for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
             out[name].append(dt)

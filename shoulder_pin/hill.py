@@ -77,10 +77,11 @@ class HillParameters:
 
 
 def hill_parameters(model: Model) -> HillParameters:
-    """Arrays of the model's Hill parameters (cached on the model)."""
-    cached = getattr(model, "_hill_parameters", None)
-    if cached is not None:
-        return cached
+    """Arrays of the model's Hill parameters (computed once per model, read-only)."""
+    return model.derived("hill_parameters", lambda: _hill_parameters(model))
+
+
+def _hill_parameters(model: Model) -> HillParameters:
     f0 = np.array([m.max_isometric_force for m in model.muscles])
     lopt = np.array([m.optimal_fiber_length for m in model.muscles])
     lts = np.array([m.tendon_slack_length for m in model.muscles])
@@ -88,7 +89,8 @@ def hill_parameters(model: Model) -> HillParameters:
     compliant = np.array([(not m.rigid_tendon_in_source) and m.tendon_slack_length > 1e-6 for m in model.muscles])
     pcsa = f0 / SPECIFIC_TENSION_PA
     params = HillParameters(f0, lopt, lts, alpha, compliant, pcsa, pcsa * lopt, lopt * np.sin(alpha))
-    object.__setattr__(model, "_hill_parameters", params)
+    for value in vars(params).values():
+        value.setflags(write=False)
     return params
 
 

@@ -17,15 +17,18 @@ X anterior, Y superior, Z to the right for the thorax).
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
 import pinocchio as pin
 
+from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import ModelFileError, UnknownNameError
 from shoulder_pin.io.model_file import load_model_file
 
@@ -52,6 +55,8 @@ BALL_JOINTS = ("sc", "ac", "gh")
 #: For the spherical model's joints 1…5 (SC, AC, GH, elbow, forearm): the index into BODIES of the first
 #: body each one moves; a point on body b moves with joint J when b ≥ JOINT_CHILD_BODY[J − 1].
 JOINT_CHILD_BODY = (1, 2, 3, 4, 5)
+T = TypeVar("T")
+
 #: Default body mass [kg]: the source model's arm (humerus + ulna + radius + hand = 3.53 kg) is
 #: 5.04 % of it, inside the 4.5–5.5 % of de Leva 1996 (4.9 %) and Dempster (5.0 %).
 DEFAULT_BODY_MASS_KG = 70.0
@@ -214,6 +219,13 @@ def _urdf_link_inertials(path: Path) -> tuple[dict[str, float], dict[str, np.nda
 class Model:
     """Frozen shoulder model: Pinocchio chain + muscle data. Build it with :func:`shoulder_pin.load_model`.
 
+    Read-only after construction (setting an attribute raises), so one model may be shared by threads:
+    what a computation writes lives in a :class:`~shoulder_pin.data.ShoulderData`
+    (:meth:`create_data`; :meth:`thread_data` for the forms that take no data). Constants that the
+    stages derive from the model (path plans, Hill parameters, ISB axes, contact-ellipsoid scales) are
+    pure functions of it, computed once under a lock by :meth:`derived`; :func:`shoulder_pin.load_model`
+    computes all of them before returning the model.
+
     Attributes:
         muscle_names: the source's muscle names in source order.
         body_mass: the subject's body mass [kg] (default 70 kg), used for % BW outputs.
@@ -241,7 +253,6 @@ class Model:
             raise ModelFileError(f"{self.urdf_path}: links {missing} are missing; expected {list(BODIES)}")
         self.pin_spherical, self._joint_map = _spherical_from_revolute(self.pin_revolute)
         self.body_masses, self.body_coms = _urdf_link_inertials(self.urdf_path)
-        self.pin_data = self.pin_spherical.createData()
         raw = load_model_file(self.muscles_path)
         self.source: dict[str, Any] = dict(raw["source"])
         self.gravity = _arr(raw["gravity"])
@@ -269,6 +280,42 @@ class Model:
         self.frame_ids = {f.name: i for i, f in enumerate(self.pin_spherical.frames)}
         self.body_joint = {b: self.pin_spherical.frames[self.frame_ids[b]].parentJoint for b in BODIES}
         self.nv = self.pin_spherical.nv
+        self._derived: dict[Any, Any] = {}
+        self._derived_lock = threading.RLock()
+        self._thread_local = threading.local()
+        self._frozen = True
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"Model is read-only: cannot set {name!r} (computations write into a ShoulderData, "
+                                 "model.create_data())")
+        super().__setattr__(name, value)
+
+    # -- model / data --------------------------------------------------------------------------
+    def create_data(self) -> ShoulderData:
+        """A new :class:`~shoulder_pin.data.ShoulderData` for this model (one per thread or controller)."""
+        return ShoulderData(self)
+
+    def thread_data(self) -> ShoulderData:
+        """The calling thread's own :class:`~shoulder_pin.data.ShoulderData` of this model (made on first use);
+        what the functions called without ``data`` compute in."""
+        data = getattr(self._thread_local, "data", None)
+        if data is None:
+            data = self._thread_local.data = ShoulderData(self)
+        return data
+
+    def derived(self, key: Any, factory: Callable[[], T]) -> T:
+        """A constant derived from the model (a pure function of it), computed once: ``factory()`` the first
+        time ``key`` is asked for, under a lock, the stored value after that. The value must be treated
+        as read-only."""
+        value = self._derived.get(key)
+        if value is None:
+            with self._derived_lock:
+                value = self._derived.get(key)
+                if value is None:
+                    value = factory()
+                    self._derived[key] = value
+        return value
 
     def _muscle(self, m: dict[str, Any]) -> Muscle:
         points: list[FixedPoint | MovingPoint] = []

@@ -44,7 +44,7 @@ def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray
     follows as an extra row at the same place (rows beyond the path points). Computed once per
     ``paths`` (cached).
     """
-    cached = paths.__dict__.get("_point_forces")
+    cached = paths.derived.get("point_forces")
     if cached is not None:
         return cached
     P = np.vstack(paths.points)
@@ -79,7 +79,7 @@ def point_forces(paths: MusclePaths) -> tuple[np.ndarray, np.ndarray, np.ndarray
     out = (P, f, body, owner, rate)
     for a in out:
         a.setflags(write=False)
-    object.__setattr__(paths, "_point_forces", out)
+    paths.derived["point_forces"] = out
     return out
 
 

@@ -32,13 +32,15 @@ from shoulder_pin.olo_curves import (
     optimal_load_orientation_curve,
 )
 from shoulder_pin.posture import Posture, forward_kinematics
-from shoulder_pin.solvers import ProxQPSolver, QPProblem
+from shoulder_pin.solvers import ProxQPSolver, QPProblem, solve_qp
 from shoulder_pin.solvers.active_set import (
     ActiveSetWorkspace,
     active_set_from_multipliers,
+    solve_active_set_iterating,
     sweep_right_hand_sides,
 )
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
+from shoulder_pin.statics.solution import RESIDUAL_TOL, fallback_solvers
 
 __all__ = [
     "DEFAULT_MASSES",
@@ -197,20 +199,55 @@ class _RhsSweep:
         self.n_points = self.n_fallbacks = 0
 
     def _proxsuite(self, f: np.ndarray) -> tuple[np.ndarray, str]:
+        """The point the walk gave up on: ProxSuite cold (reproducible run to run), its answer re-solved
+        exactly on the active set of its multipliers; the installed fallback solvers when that fails (a cold
+        ProxSuite "optimal" was seen 2e-4 off the optimum in activations at a sweep point). Never "optimal"
+        unless an exact active-set solve passed the KKT check or the answer is finite and in equilibrium."""
         qp = self.qp
         if self.solver is None:
             self.solver = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS)
             self.solver.setup(qp)
-        self.solver.update(b=qp.b + self.db @ f, u=qp.u + self.du @ f)
-        res = self.solver.solve(warm_start=False)  # cold: reproducible run to run
+        b, u = qp.b + self.db @ f, qp.u + self.du @ f
+        self.solver.update(b=b, u=u)
         self.n_fallbacks += 1
-        self.have_active_set = self.walk and res.status == "optimal"
-        if self.have_active_set:
-            ws = self.ws
-            active_set_from_multipliers(np.asarray(res.z), np.asarray(res.z_box), qp.lb, qp.ub, PROXQP_DEFAULTS["eps_abs"],
-                                        ws.fixed, ws.active)
-            ws.factor_state[0] = 0
-        return np.asarray(res.x), res.status
+        res = self.solver.solve(warm_start=False)
+        candidates = [res]
+        x, status = np.asarray(res.x), res.status
+        for attempt in range(1 + len(fallback_solvers())):
+            if attempt > 0:  # ProxSuite's answer failed the exact check: the next installed solver
+                try:
+                    res = solve_qp(qp.replace(b=b, u=u), fallback_solvers()[attempt - 1])
+                except Exception:  # a back-end that refuses the problem  # noqa: BLE001
+                    continue
+                candidates.append(res)
+            if res.status != "optimal" or not np.isfinite(res.x).all():
+                continue
+            exact = self._exact_on_active_set(res, b, u)
+            if exact is not None:
+                return exact, "optimal"
+        self.have_active_set = False
+        # no exact solve: an answer is kept as optimal only if it is finite and in equilibrium
+        for res in candidates:
+            if res.status == "optimal" and np.isfinite(res.x).all() and \
+                    (not qp.n_eq or np.max(np.abs(qp.A @ res.x - b)) <= RESIDUAL_TOL):
+                return np.asarray(res.x), "optimal"
+        return np.where(np.isfinite(x), x, 0.0), status if status != "optimal" else "error"
+
+    def _exact_on_active_set(self, res: Any, b: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """The exact solution on the active set of ``res``'s multipliers (the walk's next start), or None."""
+        qp, ws = self.qp, self.ws
+        if not self.walk or not (np.isfinite(res.z).all() and np.isfinite(res.z_box).all()):
+            return None
+        active_set_from_multipliers(np.asarray(res.z), np.asarray(res.z_box), qp.lb, qp.ub, PROXQP_DEFAULTS["eps_abs"],
+                                    ws.fixed, ws.active)
+        ws.factor_state[0] = 0
+        x = np.zeros(qp.n)
+        ok = solve_active_set_iterating(self.h, qp.g, qp.A, b, qp.C, u, qp.lb, qp.ub, ws.fixed, ws.active,
+                                        PROXQP_DEFAULTS["eps_abs"], _WALK_MAX_CHANGES, x, ws.lam, ws.z, ws.z_box,
+                                        ws.rows, ws.W, ws.S, ws.r, ws.factor_state) >= 0
+        ws.factor_state[0] = 0
+        self.have_active_set = ok
+        return x if ok else None
 
     def solve(self, F: np.ndarray) -> tuple[np.ndarray, list[str], float]:
         """Solutions (K, n), statuses and the largest equality residual [N·m] for the loads ``F`` (K, 3)."""
@@ -248,7 +285,7 @@ def curve_olo(phi_deg: np.ndarray, curve: np.ndarray, **thresholds: Any) -> OLOR
     kept at 15° of arc for other steps (the nearest odd number of samples, at least 1)."""
     if "span" not in thresholds:
         step = float(phi_deg[1] - phi_deg[0]) if len(phi_deg) > 1 else 360.0
-        n = max(1, int(round(15.0 / step)))
+        n = max(1, round(15.0 / step))
         thresholds["span"] = min(n if n % 2 else n + 1, len(phi_deg) if len(phi_deg) % 2 else len(phi_deg) - 1)
     return optimal_load_orientation_curve(phi_deg, curve, **thresholds)
 

@@ -60,11 +60,11 @@ is over the muscles' path bookkeeping only.
 from __future__ import annotations
 
 import itertools
-import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import WrappingError
 from shoulder_pin.model import BODIES, FixedPoint, Model, MovingPoint
 from shoulder_pin.posture import Posture, forward_kinematics, opensim_gh_coordinates
@@ -137,14 +137,11 @@ def path_plan(model: Model, multi_wrap_cylinder: str = "iterated", ellipsoid_met
     OpenSim's; "geodesic" its limit). ``ellipsoid_method``: override of the source's per-muscle ellipsoid
     method ("hybrid"/"midpoint"), e.g. "geodesic"; None keeps the source's.
     """
-    plans = model.__dict__.get("_path_plans")
-    if plans is None:
-        plans = {}
-        object.__setattr__(model, "_path_plans", plans)
-    key = (multi_wrap_cylinder, ellipsoid_method)
-    cached = plans.get(key)
-    if cached is not None:
-        return cached
+    return model.derived(("path_plan", multi_wrap_cylinder, ellipsoid_method),
+                         lambda: _build_path_plan(model, multi_wrap_cylinder, ellipsoid_method))
+
+
+def _build_path_plan(model: Model, multi_wrap_cylinder: str, ellipsoid_method: str | None) -> PathPlan:
     body_idx = {b: i for i, b in enumerate(BODIES)}
     bodies, local, moving, per_muscle = [], [], [], []
     for m in model.muscles:
@@ -227,7 +224,6 @@ def path_plan(model: Model, multi_wrap_cylinder: str = "iterated", ellipsoid_met
         node_body=node_body, moving_index=np.array([k for k, _ in moving], dtype=int), moving_lin=lin,
         moving_error=moving_error,
     )
-    plans[key] = plan
     return plan
 
 
@@ -277,18 +273,18 @@ class MusclePaths:
     corrections: tuple[np.ndarray, ...] = field(repr=False, default=())
     correction_bodies: tuple[np.ndarray, ...] = field(repr=False, default=())
     extra_forces: tuple[np.ndarray, ...] = field(repr=False, default=())
+    #: memo of values derived from these paths alone (``moment_arms.point_forces``): pure, so computing one
+    #: twice from two threads stores the same value
+    derived: dict = field(repr=False, default_factory=dict, compare=False)
 
 
-def _body_frames(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
-    data = forward_kinematics(model, posture)
-    ids = getattr(model, "_path_frame_ids", None)
-    if ids is None:
-        ids = [model.frame_ids[b] for b in BODIES]
-        object.__setattr__(model, "_path_frame_ids", ids)
+def _body_frames(model: Model, posture: Posture, data: ShoulderData | None = None) -> tuple[np.ndarray, np.ndarray]:
+    pdata = forward_kinematics(model, posture, data)
+    ids = model.derived("body_frame_ids", lambda: tuple(model.frame_ids[b] for b in BODIES))
     R = np.empty((len(BODIES), 3, 3))
     t = np.empty((len(BODIES), 3))
     for i, fid in enumerate(ids):
-        M = data.oMf[fid]
+        M = pdata.oMf[fid]
         R[i], t[i] = M.rotation, M.translation
     return R, t
 
@@ -339,7 +335,8 @@ PATH_MODES = ("opensim", "shortest")
 ENGINES = ("compiled", "numpy")
 
 
-def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engine: str = "compiled") -> MusclePaths:
+def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engine: str = "compiled",
+                  data: ShoulderData | None = None) -> MusclePaths:
     """All muscle paths at ``posture`` (see the module docstring for the wrapping rules).
 
     ``mode="opensim"`` (default) reproduces OpenSim 4.6's lengths (to 0.01 mm): its ellipsoid
@@ -354,24 +351,28 @@ def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engi
     :mod:`shoulder_pin.kernels` (the same rules, equal to the numpy reference to round-off, ~60× faster);
     ``engine="numpy"`` runs the vectorised numpy reference (its two-wrap gradient terms still come from
     the kernels' tape).
+
+    ``data``: the :class:`~shoulder_pin.data.ShoulderData` to compute in (default: the calling thread's).
     """
     if engine not in ENGINES:
         raise WrappingError(f"unknown path engine {engine!r}; valid engines are: {', '.join(ENGINES)}")
     if mode == "opensim":
         if engine == "compiled":
-            return _compiled_paths(model, posture)
-        return _compute_paths(model, posture)
+            return _compiled_paths(model, posture, data=data)
+        return _compute_paths(model, posture, data=data)
     if mode == "shortest":
         if engine == "compiled":
-            return _compiled_paths(model, posture, "shortest")
+            return _compiled_paths(model, posture, "shortest", data=data)
         return _compute_paths(model, posture, stale_points=False, multi_wrap_cylinder="geodesic",
-                              ellipsoid_method="geodesic", pass_tol=_SHORTEST_PASS_TOL, max_passes=_SHORTEST_MAX_PASSES)
+                              ellipsoid_method="geodesic", pass_tol=_SHORTEST_PASS_TOL, max_passes=_SHORTEST_MAX_PASSES,
+                              data=data)
     raise WrappingError(f"unknown path mode {mode!r}; valid modes are: {', '.join(PATH_MODES)}")
 
 
 def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
                    multi_wrap_cylinder: str = "iterated", ellipsoid_method: str | None = None,
-                   pass_tol: float = _PASS_TOL, max_passes: int = _MAX_PASSES) -> MusclePaths:
+                   pass_tol: float = _PASS_TOL, max_passes: int = _MAX_PASSES,
+                   data: ShoulderData | None = None) -> MusclePaths:
     """:func:`compute_paths` with OpenSim's two multi-wrap behaviours as switches (for experiments).
 
     ``stale_points=False`` uses every tangent point's latest location in the lengths (no cached
@@ -380,7 +381,8 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
     differ from OpenSim's (by up to ~12 mm for Infraspinatus_I on the reference postures).
     """
     plan = path_plan(model, multi_wrap_cylinder, ellipsoid_method)
-    R, t = _body_frames(model, posture)
+    data = model.thread_data() if data is None else data.check(model)
+    R, t = _body_frames(model, posture, data)
     q_gh, dq_dw = opensim_gh_coordinates(model, posture)
     if plan.moving_error:
         raise WrappingError(plan.moving_error)
@@ -543,7 +545,7 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
     for x in nodes[nodes >= n_pts].tolist():
         see(x)
     return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t, q_elv=q_gh[1],
-                   stale=stale_points)
+                   stale=stale_points, data=data)
 
 
 def new_path_workspace(model: Model, mode: str = "opensim"):
@@ -563,17 +565,11 @@ def new_path_workspace(model: Model, mode: str = "opensim"):
     return PathWorkspace(plan, **kwargs)
 
 
-def path_workspace(model: Model, mode: str = "opensim"):
-    """This thread's :class:`~shoulder_pin.kernels.workspace.PathWorkspace` of the model for ``mode`` (cached
-    per thread: the buffers are overwritten by every run, so threads must not share one)."""
-    local = _thread_cache(model)
-    spaces = getattr(local, "ws", None)
-    if spaces is None:
-        spaces = local.ws = {}
-    ws = spaces.get(mode)
-    if ws is None:
-        ws = spaces[mode] = new_path_workspace(model, mode)
-    return ws
+def path_workspace(model: Model, mode: str = "opensim", data: ShoulderData | None = None):
+    """The :class:`~shoulder_pin.kernels.workspace.PathWorkspace` of ``data`` (default: the calling thread's)
+    for ``mode``: its buffers are overwritten by every run, so threads must not share one."""
+    data = model.thread_data() if data is None else data.check(model)
+    return data.buffer(("path_workspace", mode), lambda: new_path_workspace(model, mode))
 
 
 class GHCoordinates:
@@ -606,34 +602,24 @@ class _GHOnly:
     gh: np.ndarray
 
 
-def gh_coordinates(model: Model) -> GHCoordinates:
-    """This thread's cached :class:`GHCoordinates` of the model (its buffers are overwritten per call)."""
-    local = _thread_cache(model)
-    k = getattr(local, "gh", None)
-    if k is None:
-        k = local.gh = GHCoordinates(model)
-    return k
+def gh_coordinates(model: Model, data: ShoulderData | None = None) -> GHCoordinates:
+    """The :class:`GHCoordinates` of ``data`` (default: the calling thread's); its buffers are overwritten per call."""
+    data = model.thread_data() if data is None else data.check(model)
+    return data.buffer("gh_coordinates", lambda: GHCoordinates(model))
 
 
-def _thread_cache(model: Model) -> threading.local:
-    local = model.__dict__.get("_path_thread_cache")
-    if local is None:
-        local = threading.local()
-        object.__setattr__(model, "_path_thread_cache", local)
-    return local
-
-
-def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim") -> MusclePaths:
+def _compiled_paths(model: Model, posture: Posture, mode: str = "opensim", data: ShoulderData | None = None) -> MusclePaths:
     """:func:`compute_paths` in the compiled kernels; the outputs copied into a :class:`MusclePaths`."""
-    ws = path_workspace(model, mode)
+    data = model.thread_data() if data is None else data.check(model)
+    ws = path_workspace(model, mode, data)
     plan = ws.plan
-    R, t = _body_frames(model, posture)
-    q_gh, dq_dw = (a.copy() for a in gh_coordinates(model)(np.ascontiguousarray(posture.gh), posture))
+    R, t = _body_frames(model, posture, data)
+    q_gh, dq_dw = (a.copy() for a in gh_coordinates(model, data)(np.ascontiguousarray(posture.gh), posture))
     ws.run(R, t, q_gh[1])
     counts = ws.counts.tolist()
     nodes = np.concatenate([ws.nodes[m, :c] for m, c in enumerate(counts)])
     return _result(model, plan, nodes, counts, ws.seen, ws.fresh, ws.arc, ws.world_rate, q_gh, dq_dw, R, t,
-                   ws.corr, ws.corr_body, _extra_forces(ws))
+                   ws.corr, ws.corr_body, _extra_forces(ws), data=data)
 
 
 def _extra_forces(ws) -> tuple[np.ndarray, ...]:
@@ -647,8 +633,8 @@ def _extra_forces(ws) -> tuple[np.ndarray, ...]:
     return ws.xf_pos[rows], ws.xf_force[rows], ws.xf_body[rows], owner, rate.reshape(-1, 3)
 
 
-def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, R: np.ndarray,
-                          t: np.ndarray, q_elv: float, stale: bool) -> tuple[np.ndarray, np.ndarray, tuple]:
+def _gradient_corrections(data: ShoulderData, plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray,
+                          R: np.ndarray, t: np.ndarray, q_elv: float, stale: bool) -> tuple[np.ndarray, np.ndarray, tuple]:
     """``(corr, corr_body, extra forces)`` for paths computed outside a workspace (the numpy engine): the
     same compiled :func:`shoulder_pin.kernels.paths.wrap_gradients` on a workspace of the plan kept with
     it per thread (its buffers are overwritten by every call); for paths whose length mixes wrap passes
@@ -656,16 +642,8 @@ def _gradient_corrections(plan: PathPlan, nodes: np.ndarray, counts: list[int], 
     round-off, ``tests/test_kernels_wrap.py``)."""
     from shoulder_pin.kernels.workspace import PathWorkspace, kernel_supports
 
-    local = plan.__dict__.get("_gradient_local")
-    if local is None:
-        local = threading.local()
-        object.__setattr__(plan, "_gradient_local", local)
-    spaces = getattr(local, "spaces", None)
-    if spaces is None:
-        spaces = local.spaces = {}
-    ws = spaces.get(stale)
-    if ws is None:
-        ws = spaces[stale] = PathWorkspace(plan, stale_points=stale) if kernel_supports(plan) else False
+    ws = data.buffer(("gradient_workspace", id(plan), stale),
+                     lambda: PathWorkspace(plan, stale_points=stale) if kernel_supports(plan) else False)
     if ws is False:
         return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64), ()
     if ws.tape_muscle.any():
@@ -691,12 +669,14 @@ def _split(a: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
 def _result(model: Model, plan: PathPlan, nodes: np.ndarray, counts: list[int], seen: np.ndarray, fresh: np.ndarray,
             arc: np.ndarray, world_rate: np.ndarray, q_gh: np.ndarray, dq_dw: np.ndarray, R: np.ndarray,
             t: np.ndarray, corr: np.ndarray | None = None, corr_body: np.ndarray | None = None,
-            extra: tuple = (), *, q_elv: float = 0.0, stale: bool = True) -> MusclePaths:
+            extra: tuple = (), *, q_elv: float = 0.0, stale: bool = True,
+            data: ShoulderData | None = None) -> MusclePaths:
     """:class:`MusclePaths` from the muscles' final node lists (``nodes``, ``counts``) and node locations;
     ``corr``/``corr_body`` per node and the ``extra`` point forces (:func:`_gradient_corrections` for
     the paths of ``stale`` points at shoulder_elv ``q_elv`` when not given)."""
     if corr is None or corr_body is None:
-        corr, corr_body, extra = _gradient_corrections(plan, nodes, counts, seen, R, t, q_elv, stale)
+        data = model.thread_data() if data is None else data
+        corr, corr_body, extra = _gradient_corrections(data, plan, nodes, counts, seen, R, t, q_elv, stale)
     n_pts, n_mus = len(plan.point_body), len(counts)
     n_slots = int(plan.slot_offset[-1])
     ends = np.cumsum(counts)

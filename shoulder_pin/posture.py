@@ -29,11 +29,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import PostureError, UnknownNameError
 from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
 from shoulder_pin.rotations import as_rotation_matrix, euler_from_matrix, matrix_from_euler, quaternion_from_matrix
@@ -170,11 +172,20 @@ def posture_from_revolute(q: Any, model: Model | None = None) -> Posture:
 
 # -- kinematics --------------------------------------------------------------------------------------
 
-def forward_kinematics(model: Model, posture: Posture, data: pin.Data | None = None) -> pin.Data:
-    """Run Pinocchio forward kinematics and frame placements; returns the data (thorax = world)."""
-    data = model.pin_data if data is None else data
-    pin.framesForwardKinematics(model.pin_spherical, data, posture.q)
-    return data
+def forward_kinematics(model: Model, posture: Posture, data: ShoulderData | pin.Data | None = None) -> pin.Data:
+    """Run Pinocchio forward kinematics and frame placements (thorax = world); returns the Pinocchio data.
+
+    ``data``: a :class:`~shoulder_pin.data.ShoulderData` of ``model`` (its ``pin``), a ``pin.Data`` of
+    ``model.pin_spherical``, or None for the calling thread's own (:meth:`Model.thread_data`).
+    """
+    if data is None:
+        pdata = model.thread_data().pin
+    elif isinstance(data, ShoulderData):
+        pdata = data.check(model).pin
+    else:
+        pdata = data
+    pin.framesForwardKinematics(model.pin_spherical, pdata, posture.q)
+    return pdata
 
 
 def joint_frames(model: Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -184,12 +195,17 @@ def joint_frames(model: Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray, 
     for J in range(n):
         M = data.oMi[J + 1]
         R[J], c[J] = M.rotation, M.translation
-    const = model.__dict__.get("_joint_constants")
-    if const is None:
-        axes = np.array([np.asarray(model.pin_spherical.joints[J + 1].extract().axis, float) for J in range(3, n)])
-        const = (np.array(JOINT_CHILD_BODY, dtype=np.int64), axes)
-        object.__setattr__(model, "_joint_constants", const)
+    const = model.derived("joint_constants", lambda: _joint_constants(model))
     return R, c, const[0], const[1]
+
+
+def _joint_constants(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    n = len(JOINT_CHILD_BODY)
+    axes = np.array([np.asarray(model.pin_spherical.joints[J + 1].extract().axis, float) for J in range(3, n)])
+    child = np.array(JOINT_CHILD_BODY, dtype=np.int64)
+    for a in (child, axes):
+        a.setflags(write=False)
+    return child, axes
 
 
 def body_pose(model: Model, posture: Posture, body: str) -> np.ndarray:
@@ -214,9 +230,10 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def anatomical_axes(model: Model) -> dict[str, np.ndarray]:
     """ISB anatomical axes of each segment as columns of a rotation in that segment's body frame."""
-    cached = getattr(model, "_anatomical_axes", None)
-    if cached is not None:
-        return cached
+    return model.derived("anatomical_axes", lambda: _anatomical_axes(model))
+
+
+def _anatomical_axes(model: Model) -> dict[str, np.ndarray]:
     loc = {n: model.landmark_location(n)[1] for n in ("ij", "c7", "t8", "px", "sc", "acc", "aa", "ts", "ai",
                                                       "EpL", "EpM", "gu")}
     y_t = _unit(0.5 * (loc["ij"] + loc["c7"]) - 0.5 * (loc["px"] + loc["t8"]))
@@ -238,8 +255,9 @@ def anatomical_axes(model: Model) -> dict[str, np.ndarray]:
     axes = {name: np.column_stack(cols) for name, cols in
             (("thorax", (x_t, y_t, z_t)), ("clavicle", (x_c, y_c, z_c)),
              ("scapula", (x_s, y_s, z_s)), ("humerus", (x_h, y_h, z_h)))}
-    object.__setattr__(model, "_anatomical_axes", axes)
-    return axes
+    for a in axes.values():
+        a.setflags(write=False)
+    return MappingProxyType(axes)  # type: ignore[return-value]
 
 
 def _body_rotations(posture: Posture) -> dict[str, np.ndarray]:

@@ -44,23 +44,18 @@ from shoulder_pin.posture import (
     posture_from_revolute,
     posture_from_rotations,
 )
-from shoulder_pin.realtime_problem import RealtimeProblem
 from shoulder_pin.rotations import ORTHONORMAL_TOL
-from shoulder_pin.solvers import ProxQPSolver, QPProblem
-from shoulder_pin.solvers.active_set import (
-    active_set_from_multipliers,
-    solve_active_set_iterating,
-)
-from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, solve
+from shoulder_pin.solvers import QPProblem
+from shoulder_pin.statics import LP_CRITERIA, StaticsOptions, solve
+from shoulder_pin.statics.driver import ACTIVE_SET_MAX_CHANGES, ACTIVE_SET_TOL, QPDriver
+from shoulder_pin.statics.layout import PoseQP
 
 __all__ = ["ACTIVE_SET_MAX_CHANGES", "ACTIVE_SET_TOL", "RealtimeResult", "RealtimeSolver", "solve_batch"]
 
+# re-exported: the tolerances of the shared driver
+
 _HUMERUS, _SCAPULA = BODIES.index("humerus"), BODIES.index("scapula")
 
-#: KKT tolerance of the active-set warm start (rows in N·m, multipliers in their units), as ProxSuite's eps_abs
-ACTIVE_SET_TOL = 1e-9
-#: active-set changes a tick may make before it hands the QP to ProxSuite
-ACTIVE_SET_MAX_CHANGES = 8
 
 
 @dataclass
@@ -81,7 +76,8 @@ class RealtimeResult:
     iterations: int = 0
     solve_time_s: float = 0.0
     tick: int = 0
-    qp_method: str = ""  # "active_set" (the previous tick's active set passed the KKT check) or "proxsuite"
+    qp_method: str = ""  # "active_set" (the previous tick's active set passed the KKT check), "proxsuite",
+    # "proxsuite_cold", or the fallback solver's name (see shoulder_pin.statics.driver)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -105,28 +101,18 @@ class RealtimeSolver:
             raise ShoulderPinError("the real-time solver runs the QP criteria: stress2, volume_stress2, activation2")
         m = model.n_muscles
         self.result = RealtimeResult(np.zeros(m), np.zeros(m), np.zeros(3))
-        self.problem = RealtimeProblem(model, self.options)
-        pr = self.problem
-        self._solver = ProxQPSolver(pr.n, pr.n_eq, pr.n_in, **dict(PROXQP_DEFAULTS, max_iter=int(max_iter)))
-        self._set_up = False
-        self._x = np.zeros(pr.n)
-        self._x_proxsuite = np.zeros(pr.n)
-        # active-set warm start (solvers.active_set): the previous tick's active set, tried first
-        n, n_eq, n_in = pr.n, pr.n_eq, pr.n_in
-        self._use_active_set = bool(np.all(pr.H == np.diag(np.diag(pr.H)))) and bool(np.all(np.isneginf(pr.l)))
-        self._fixed, self._active = np.zeros(n, dtype=np.int8), np.zeros(n_in, dtype=np.bool_)
-        self._have_active_set = False
-        self._h = np.zeros(n)
-        self._z_all = np.zeros(n_in + n)
-        self._lam, self._rows = np.zeros(n_eq + n_in), np.zeros(n_eq + n_in, dtype=np.int64)
-        self._W, self._S, self._r = np.zeros((n_eq + n_in, n)), np.zeros((n_eq + n_in, n_eq + n_in)), np.zeros(n_eq + n_in)
-        self._factor_state = np.zeros(1, dtype=np.int64)
-        self.n_active_set_ticks = 0
-        self._Ax = np.zeros(pr.n_eq)
+        self.problem = PoseQP(model, self.options)
+        # the one pose-QP driver (shoulder_pin.statics.driver): previous active set, ProxSuite, fallback
+        self.driver = QPDriver(self.problem, max_iter=max_iter, fallback_on_infeasible=False)
         self._q = np.zeros(model.pin_spherical.nq)
         self._last_q: np.ndarray | None = None
         lo, hi = (np.array([model.coordinates[c]["range"][k] for c in ("elbow_flexion", "pro_sup")]) for k in (0, 1))
         self._angle_range = (lo - 1e-9, hi + 1e-9)
+
+    @property
+    def n_active_set_ticks(self) -> int:
+        """Ticks whose QP the previous active set solved (no ProxSuite call)."""
+        return self.driver.n_active_set
 
     def _configuration(self, pose: Any) -> np.ndarray:
         """The validated, normalised configuration (14,) of ``pose`` in a buffer (PostureError if invalid)."""
@@ -159,63 +145,14 @@ class RealtimeSolver:
                 raise ShoulderPinError("pose dict needs sc/ac/gh rotations or clavicle/scapula/humerus ISB angles, "
                                        f"got {sorted(pose)}")
             return self._configuration(posture)
+        if np.iscomplexobj(pose):  # np.asarray(..., float) would drop the imaginary part silently
+            raise ShoulderPinError("pose: a complex array is not a configuration; give real numbers")
         arr = np.asarray(pose, dtype=float)
         if arr.shape == (14,):
             return self._configuration(posture_from_q(arr, m))
         if arr.shape == (11,):
             return self._configuration(posture_from_revolute(arr, m))
         raise ShoulderPinError(f"pose: a Posture, a dict, a spherical q (14,) or revolute q (11,); got shape {arr.shape}")
-
-    def _solve_qp(self) -> tuple[str, int]:
-        """The tick's QP: the previous active set if it passes the KKT check, else ProxSuite (see below)."""
-        pr = self.problem
-        if self._use_active_set:
-            np.copyto(self._h, np.diagonal(pr.H))
-            if self._have_active_set and self._active_set_solve() >= 0:
-                self.n_active_set_ticks += 1
-                self.result.qp_method = "active_set"
-                return "optimal", 0
-        self.result.qp_method = "proxsuite"
-        solver = self._solver
-        if not self._set_up:
-            solver.setup(QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb, ub=pr.ub))
-            self._set_up = True
-        else:
-            solver.update_trusted(pr.H, pr.g, pr.A, pr.b, pr.C, pr.l, pr.u, pr.lb, pr.ub)
-        # ProxSuite's "optimal" is accepted once the active set its multipliers give passes the exact KKT
-        # check; if it does not, once more from a cold start (a warm start from a point several ticks old
-        # was seen to stop at a cone multiplier of −6e-6, activations 1e-3 off the optimum). A warm solve
-        # that does not end optimal was already retried cold inside solve_into.
-        status, iterations = solver.solve_into(self._x, warm_start=True, z_out=self._z_all)
-        self._have_active_set = False
-        if status == "optimal" and self._use_active_set and not self._verified():
-            status, its = solver.solve_into(self._x, warm_start=False, z_out=self._z_all)
-            iterations += its
-            if status == "optimal":
-                self._verified()
-        return status, iterations
-
-    def _verified(self) -> bool:
-        """Take the active set of ProxSuite's multipliers; True (and ``self._x`` exact) if it passes, else
-        ``self._x`` stays ProxSuite's solution (the failed active-set solve wrote into it)."""
-        pr = self.problem
-        np.copyto(self._x_proxsuite, self._x)
-        active_set_from_multipliers(self._z_all[:pr.n_in], self._z_all[pr.n_in:], pr.lb, pr.ub, ACTIVE_SET_TOL,
-                                    self._fixed, self._active)
-        self._have_active_set = self._active_set_solve() >= 0
-        if not self._have_active_set:
-            np.copyto(self._x, self._x_proxsuite)
-        return self._have_active_set
-
-    def _active_set_solve(self) -> int:
-        """The KKT system on the current active set, corrected up to ACTIVE_SET_MAX_CHANGES times
-        (``self._x`` on success); the number of changes, or −1."""
-        pr = self.problem
-        self._factor_state[0] = 0  # new matrices every tick
-        return solve_active_set_iterating(self._h, pr.g, pr.A, pr.b, pr.C, pr.u, pr.lb, pr.ub, self._fixed, self._active,
-                                          ACTIVE_SET_TOL, ACTIVE_SET_MAX_CHANGES, self._x, self._lam,
-                                          self._z_all[:pr.n_in], self._z_all[pr.n_in:], self._rows, self._W, self._S,
-                                          self._r, self._factor_state)
 
     def solve(self, pose: Any, loads: Sequence[Load] = ()) -> RealtimeResult:
         """Solve one tick; returns :attr:`result` (same object every tick). Never raises on bad input."""
@@ -229,22 +166,22 @@ class RealtimeSolver:
         except (ShoulderPinError, ValueError, TypeError) as exc:
             r.status, r.message, r.solve_time_s = "bad_input", str(exc), time.perf_counter() - t0
             return r
-        status, iterations = self._solve_qp()
-        x = self._x
+        driver = self.driver
+        status, iterations = driver.solve()
+        r.qp_method = driver.method
+        x = driver.x
         m = pr.m
         np.clip(x[:m], 0.0, 1.0, out=r.activations)
         np.multiply(pr.ws.f_act, r.activations, out=r.forces)
         r.forces += pr.ws.f_pas
         np.matmul(pr.G_gh, x, out=r.gh_force)
         r.gh_force += pr.F0_gh
-        np.matmul(pr.A, x, out=self._Ax)
-        self._Ax -= pr.b
-        np.abs(self._Ax, out=self._Ax)
-        residual = float(self._Ax.max()) if pr.n_eq else 0.0
-        if status == "optimal" and residual > 1e-6:
-            status = "max_iter"
+        residual = driver.residual
+        if status == "optimal" and not (np.isfinite(r.forces).all() and np.isfinite(r.gh_force).all()):
+            status = "error"  # finite x, non-finite outputs (capacities): never reported as optimal
         r.status, r.residual, r.iterations = status, residual, iterations
-        r.message = "" if status == "optimal" else f"ProxSuite status {status} after {iterations} iterations"
+        r.message = "" if status == "optimal" else f"QP status {status} after {iterations} ProxSuite iterations " \
+            f"(last method {driver.method}, residual {residual:.3g} N·m)"
         r.solve_time_s = time.perf_counter() - t0
         if self._last_q is None:
             self._last_q = np.zeros_like(q)
@@ -275,7 +212,7 @@ class RealtimeSolver:
                                   np.eye(3)[c], np.zeros(3), Jt[:, c])
         db = -pr.S @ Jt
         du = -(pr.cone_local @ pr.R[_SCAPULA].T)  # the glenoid cone rows in the thorax frame
-        guess = (self._fixed, self._active) if self._have_active_set else None
+        guess = (self.driver.fixed, self.driver.active) if self.driver.have_active_set else None
         sweep = sweeps_of_problem(model, qp, db, du, pr.slices["a"], [mass_kg], phi, frame, guess)[0]
         res = curve_olo(sweep.phi_deg, group_activation(model, sweep.activations, muscle))
         olo = res.olo_deg

@@ -107,12 +107,14 @@ def _landmarks_in_thorax(model: Model, R_s: np.ndarray, o_s: np.ndarray) -> np.n
 
 def contact_ellipsoid_scales(model: Model) -> np.ndarray:
     """Scale of each contact landmark's ellipsoid (TS, AI): through its position in the rest posture."""
-    cached = getattr(model, "_contact_scales", None)
-    if cached is None:
-        _, R_s, o_s = _chain(model, CLAVICLE_REST_DEG, SCAPULA_REST_DEG)
-        cached = _ellipsoid_scale(model, _landmarks_in_thorax(model, R_s, o_s))
-        object.__setattr__(model, "_contact_scales", cached)
-    return cached
+    return model.derived("contact_ellipsoid_scales", lambda: _contact_ellipsoid_scales(model))
+
+
+def _contact_ellipsoid_scales(model: Model) -> np.ndarray:
+    _, R_s, o_s = _chain(model, CLAVICLE_REST_DEG, SCAPULA_REST_DEG)
+    scales = np.array(_ellipsoid_scale(model, _landmarks_in_thorax(model, R_s, o_s)), dtype=float)
+    scales.setflags(write=False)
+    return scales
 
 
 def landmark_ellipsoid_residuals(model: Model, posture: Posture) -> np.ndarray:

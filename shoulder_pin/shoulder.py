@@ -23,7 +23,21 @@ __all__ = ["ShoulderModel", "load_model"]
 
 
 class ShoulderModel(Model):
-    """The shoulder model with its posture and kinematics methods (see :class:`Model` for the data)."""
+    """The shoulder model with its posture and kinematics methods (see :class:`Model` for the data).
+
+    Construction computes every constant the stages derive from the model (path plans of both path
+    modes, Hill parameters, ISB axes, joint constants, contact-ellipsoid scales), so a loaded model is
+    complete and nothing is added to it later.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        _hill.hill_parameters(self)
+        _posture.anatomical_axes(self)
+        _posture.joint_frames(self, self.create_data().pin)
+        _rhythm.contact_ellipsoid_scales(self)
+        _paths.path_plan(self)
+        _paths.path_plan(self, "geodesic", "geodesic")
 
     # -- postures --------------------------------------------------------------------------------
     def posture_from_rotations(self, sc: Any, ac: Any, gh: Any, elbow_flexion: float = 0.0,

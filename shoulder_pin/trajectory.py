@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import csv
 import io
-import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -22,8 +22,14 @@ from shoulder_pin.fileio import write_text_atomic
 from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
 from shoulder_pin.posture import Posture
-from shoulder_pin.solvers import ProxQPSolver, QPResult
-from shoulder_pin.statics import LP_CRITERIA, PROXQP_DEFAULTS, StaticsOptions, StaticSolution, _solution, build_problem, solve_problem
+from shoulder_pin.statics import (
+    LP_CRITERIA,
+    StaticSolution,
+    StaticsOptions,
+    build_problem,
+    solve_pose,
+    solve_problem,
+)
 
 __all__ = ["TrajectoryResult", "solve_trajectory", "trajectory_rates"]
 
@@ -118,24 +124,17 @@ def solve_trajectory(model: Model, postures: Sequence[Posture], loads: Sequence[
     opts = StaticsOptions(**options)
     labels = tuple(labels) if labels is not None else tuple({"index": float(i)} for i in range(len(postures)))
     sols: list[StaticSolution] = []
-    fast: ProxQPSolver | None = None
-    previous: QPResult | None = None
     rates = trajectory_rates(model, postures, times) if times is not None else None
+    fast = solver == "proxqp" and opts.criterion not in LP_CRITERIA
+    data = model.create_data() if fast else None  # this run's own pose QP and warm start
     for i, posture in enumerate(postures):
         pose_loads = loads[i] if per_pose else loads
         vel, acc = (rates[0][i], rates[1][i]) if rates is not None else (None, None)
-        problem = build_problem(model, posture, pose_loads, opts, velocity=vel, acceleration=acc)  # type: ignore[arg-type]
-        if solver == "proxqp" and opts.criterion not in LP_CRITERIA:
-            qp = problem.qp
-            if fast is None or (fast.n, fast.n_eq, fast.n_in) != (qp.n, qp.n_eq, qp.n_in):
-                fast, previous = ProxQPSolver(qp.n, qp.n_eq, qp.n_in, **PROXQP_DEFAULTS), None
-            t0 = time.perf_counter()
-            fast.setup(qp)
-            res = fast.solve(warm_start=previous if previous is not None else False)
-            elapsed = time.perf_counter() - t0
-            sol = _solution(model, problem, res, res.x, elapsed, diagnose=True)
-            previous = res if res.status == "optimal" else None
+        if fast:  # the one pipeline: compiled fill, warm-started driver (previous pose's active set)
+            sol = solve_pose(model, posture, pose_loads, opts, velocity=vel, acceleration=acc,  # type: ignore[arg-type]
+                             data=data)
         else:
+            problem = build_problem(model, posture, pose_loads, opts, velocity=vel, acceleration=acc)  # type: ignore[arg-type]
             sol = solve_problem(model, problem, solver=solver)
         sols.append(sol)
         if progress is not None:

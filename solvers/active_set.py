@@ -76,6 +76,12 @@ def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box
     """
     n, n_eq, n_in = h.shape[0], A.shape[0], C.shape[0]
     for j in range(n):
+        # a variable is fixed only at a finite bound: a bound that became infinite since the active set was
+        # taken (a contact allowed again) frees the variable, so no infinite value enters the KKT system
+        if fixed[j] == -1 and not math.isfinite(lb[j]):
+            fixed[j] = 0
+        elif fixed[j] == 1 and not math.isfinite(ub[j]):
+            fixed[j] = 0
         if fixed[j] == -1:
             x[j] = lb[j]
         elif fixed[j] == 1:
@@ -170,6 +176,12 @@ def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box
                 ip = rows[p]
                 acc += (A[ip, j] if ip < n_eq else C[ip - n_eq, j]) * lam[p]
             z_box[j] = -acc
+    for j in range(n):  # a non-finite iterate (NaN data, overflow) is a failure, never a solution
+        if not (math.isfinite(x[j]) and math.isfinite(z_box[j])):
+            return -1
+    for i in range(n_in):
+        if not math.isfinite(z[i]):
+            return -1
     return 1 if _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box) == 0 else 0
 
 
@@ -177,7 +189,10 @@ def _solve_on_set(h, g, A, b, C, u, lb, ub, fixed, active, tol, x, lam, z, z_box
 def _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box):
     """0 if the KKT conditions hold to ``tol``; else the largest violation, coded ``±(1 + index)``:
     variable j (``1 + j``: a free variable out of its bounds or a fixed one with a wrong-sign multiplier)
-    or inequality row i (``−(1 + i)``: an inactive row above u or an active row with z < 0)."""
+    or inequality row i (``−(1 + i)``: an inactive row above u or an active row with z < 0).
+
+    NaN-safe: a condition whose violation is not a number counts as violated (``not v <= worst``), so a
+    NaN never passes the check."""
     n, n_in = x.shape[0], C.shape[0]
     worst, code = tol, 0
     for j in range(n):
@@ -187,7 +202,9 @@ def _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box):
             v = z_box[j]
         else:
             v = -z_box[j]
-        if v > worst:
+        if not v <= worst:
+            if v != v:  # NaN: the worst there is
+                return 1 + j
             worst, code = v, 1 + j
     for i in range(n_in):
         if active[i]:
@@ -197,7 +214,9 @@ def _worst_violation(C, u, lb, ub, fixed, active, tol, x, z, z_box):
             for j in range(n):
                 acc += C[i, j] * x[j]
             v = acc
-        if v > worst:
+        if not v <= worst:
+            if v != v:
+                return -(1 + i)
             worst, code = v, -(1 + i)
     return code
 

@@ -41,8 +41,9 @@ from shoulder_pin.realtime_problem import RealtimeProblem
 from shoulder_pin.statics import (
     PROXQP_DEFAULTS,
     StaticsOptions,
-    _muscle_subtree_forces,
+    muscle_subtree_forces,
     build_problem,
+    build_problem_reference,
     solve,
 )
 
@@ -232,7 +233,7 @@ def test_moment_arm_kernel_equals_reference(model, postures, numpy_paths):
         ws = _kernel_arms(model, p)
         np.testing.assert_allclose(ws.lengths, paths.lengths, rtol=0, atol=1e-12)
         np.testing.assert_allclose(ws.arms, ref, rtol=0, atol=1e-14, err_msg=f"posture {k}")
-        sub = _muscle_subtree_forces(paths, m)
+        sub = muscle_subtree_forces(paths, m)
         for J, joint in enumerate(("sc", "ac", "gh")):
             np.testing.assert_allclose(ws.subtree[J], sub[joint], rtol=0, atol=1e-12, err_msg=f"{k} {joint}")
     assert np.abs(ref[9:]).max() > 1e-3  # the forearm rows are exercised
@@ -330,7 +331,7 @@ def test_realtime_fill_equals_build_problem(model, postures, name):
     for k, p in enumerate(postures[::3]):
         for load_name, loads in LOADS.items():
             rp.fill(np.array(p.q), loads)
-            ref = build_problem(model, p, loads, options)
+            ref = build_problem_reference(model, p, loads, options)
             qp = ref.qp
             assert (rp.n, rp.n_eq, rp.n_in) == (qp.n, qp.n_eq, qp.n_in)
             for field in ("H", "g", "A", "b", "C", "l", "u", "lb", "ub"):
@@ -344,6 +345,42 @@ def test_realtime_fill_equals_build_problem(model, postures, name):
     assert len(contact_states) > 1  # contacts allowed and not allowed (ub 0 / +inf) both occur
 
 
+@pytest.mark.parametrize("options", [StaticsOptions(), StaticsOptions(criterion="stress1"),
+                                     StaticsOptions(criterion="minmax", sc_axial="ligament"),
+                                     StaticsOptions(reserves=True, balance_elbow=True)],
+                         ids=["default", "stress1", "minmax_ligament", "reserves_elbow"])
+def test_build_problem_equals_reference_whole_problem(model, postures, options):
+    """build_problem (the compiled fill, the library's one builder) against the numpy reference: every
+    array of the StaticProblem, every reaction map (SC, AC, GH), the loads' parts of b and u, the LP data
+    of the LP criteria, with and without inertia."""
+    rng = np.random.default_rng(3)
+    for k, p in enumerate(postures[::7]):
+        for load_name, loads in LOADS.items():
+            vel = acc = None
+            if load_name == "all":
+                vel, acc = rng.normal(scale=0.5, size=model.nv), rng.normal(scale=2.0, size=model.nv)
+            got = build_problem(model, p, loads, options, velocity=vel, acceleration=acc)
+            ref = build_problem_reference(model, p, loads, options, velocity=vel, acceleration=acc)
+            what = f"{load_name}/posture {k}"
+            for field in ("H", "g", "A", "b", "C", "l", "u", "lb", "ub"):
+                _assert_equal_rel(getattr(got.qp, field), getattr(ref.qp, field), f"{what}: {field}")
+            for field in ("f_act", "f_pas", "A_full", "b_full", "b_load", "u_load", "glenoid_axis"):
+                _assert_equal_rel(getattr(got, field), getattr(ref, field), f"{what}: {field}")
+            assert got.row_names == ref.row_names and got.slices == ref.slices
+            for joint in ("sc", "ac", "gh"):
+                _assert_equal_rel(got.reactions[joint][0], ref.reactions[joint][0], f"{what}: F0 {joint}")
+                _assert_equal_rel(got.reactions[joint][1], ref.reactions[joint][1], f"{what}: G {joint}")
+            for bone in ("thorax", "clavicle", "scapula"):
+                _assert_equal_rel(got.bone_rotations[bone], ref.bone_rotations[bone], f"{what}: R {bone}")
+            if ref.cone_rows is not None:
+                _assert_equal_rel(got.cone_rows, ref.cone_rows, f"{what}: cone rows")
+            if ref.lp_cost is not None:
+                _assert_equal_rel(got.lp_cost, ref.lp_cost, f"{what}: lp_cost")
+            if ref.lp_ub is not None:
+                _assert_equal_rel(got.lp_ub[0], ref.lp_ub[0], f"{what}: lp A_ub")
+                _assert_equal_rel(got.lp_ub[1], ref.lp_ub[1], f"{what}: lp b_ub")
+
+
 def test_realtime_equilibrium_passive_reports_passive_forces(model, postures):
     """passive="equilibrium" runs the numpy capacity: the QP and the reported muscle forces must use its F_pas
     (an earlier fill left the workspace's f_pas at zero: the reported forces lacked up to 170 N)."""
@@ -353,7 +390,7 @@ def test_realtime_equilibrium_passive_reports_passive_forces(model, postures):
     loads = (HandLoad(1.0),)
     for p in (model.rhythm_posture(10, 30), model.rhythm_posture(45, 30), model.rhythm_posture(90, 60)):
         rp.fill(np.array(p.q), loads)
-        ref = build_problem(model, p, loads, options)
+        ref = build_problem_reference(model, p, loads, options)
         for field in ("H", "g", "A", "b", "C", "u", "lb", "ub"):
             _assert_equal_rel(getattr(rp, field), getattr(ref.qp, field), field)
         r = rt.solve(np.array(p.q), loads)
@@ -457,20 +494,18 @@ def test_realtime_trajectory_equals_solve(model):
         np.testing.assert_allclose(r.forces, ref.forces, rtol=0, atol=1e-3, err_msg=f"tick {k}")
         np.testing.assert_allclose(r.gh_force, ref.reactions["gh"]["thorax"], rtol=0, atol=1e-3, err_msg=f"tick {k}")
         methods.append(r.qp_method)
-    assert {"active_set", "proxsuite"} <= set(methods), set(methods)
+    assert "active_set" in methods and any(m.startswith("proxsuite") for m in methods), set(methods)
     assert methods.count("active_set") > 100  # the warm start is what runs along a smooth trajectory
 
 
-def test_realtime_proxsuite_fallback_equals_solve(model, monkeypatch):
+def test_realtime_proxsuite_fallback_equals_solve(model):
     """The ProxSuite path of a tick, as it runs whenever the active-set walk gives up: with
     ACTIVE_SET_MAX_CHANGES = 0 a tick keeps the previous set or hands the QP to ProxSuite, which then
     warm-starts from a solution several ticks old on ~35 of the 200 ticks. A warm ProxSuite "optimal" was
     seen 1e-3 off the optimum there (a cone multiplier of −6e-6): the tick must verify it by the KKT check."""
-    from shoulder_pin import realtime
-
-    monkeypatch.setattr(realtime, "ACTIVE_SET_MAX_CHANGES", 0, raising=False)
     loads = (HandLoad(1.0),)
     rt = RealtimeSolver(model)
+    rt.driver.max_changes = 0
     methods, bad = [], []
     for k, p in enumerate(trajectory(model, 200)):
         r = rt.solve(np.array(p.q), loads)
@@ -480,7 +515,8 @@ def test_realtime_proxsuite_fallback_equals_solve(model, monkeypatch):
         err = float(np.abs(r.activations - ref.activations).max())
         if err > SAME_TOL:
             bad.append((k, r.qp_method, r.iterations, err))
-    assert methods.count("proxsuite") >= 10 and methods.count("active_set") >= 10
+    n_proxsuite = sum(m.startswith("proxsuite") for m in methods)
+    assert n_proxsuite >= 10 and methods.count("active_set") >= 10, methods
     assert not bad, f"ticks differing from solve(): {bad}"
 
 
@@ -509,6 +545,8 @@ def test_steady_state_ticks_allocate_no_memory(model):
         rt.solve(cycle[k], loads)
     gc.collect()
     enabled = gc.isenabled()
+    _stop_tqdm_monitor()  # tracemalloc traces every thread: tqdm's monitor thread (started by an earlier
+    # progress bar in the same session) allocates while it wakes and showed up as a 2 kB tick peak
     gc.disable()  # no collection inside the measurement (a full one would also empty CPython's free lists)
     tracing = tracemalloc.is_tracing()
     try:
@@ -550,6 +588,19 @@ def test_steady_state_ticks_allocate_no_memory(model):
     # positional arguments mallocs its argument tuple every tick and shows here as +200 B per tuple
     assert after - before <= GROWTH_BOUND, report
     assert peaks.max() <= TRANSIENT_BOUND, report
+
+
+def _stop_tqdm_monitor() -> None:
+    try:
+        import tqdm
+    except ImportError:  # pragma: no cover
+        return
+    monitor = getattr(tqdm.tqdm, "monitor", None)
+    if monitor is not None:
+        monitor.exit()  # sets its event and joins the thread
+        tqdm.tqdm.monitor = None
+    tqdm.tqdm.monitor_interval = 0
+    gc.collect()  # the finished thread's garbage, before the measurement
 
 
 # -- 8. threads ------------------------------------------------------------------------------------------

@@ -1,0 +1,278 @@
+"""The pose QP, laid out once and filled in place: the one builder of every statics QP in the library.
+
+:class:`PoseQP` (also importable as ``shoulder_pin.realtime_problem.RealtimeProblem``) splits the
+pose QP in two. The layout (rows kept, variable slices, bounds, weights, constant columns, the
+glenoid cone in the scapula frame) is taken once from the numpy reference
+(:func:`shoulder_pin.statics.reference.build_problem_reference`); :meth:`PoseQP.fill` then computes,
+for a Pinocchio configuration ``q`` (14,) and loads, everything that depends on the pose — kinematics
+and RNEA (Pinocchio), muscle paths, moment arms and capacities (the compiled kernels of
+:mod:`shoulder_pin.kernels`), contact columns, the QP arrays and the GH reaction map — into arrays
+allocated once. The QP equals the reference's to round-off (tested). :meth:`PoseQP.static_problem`
+copies the filled arrays into a :class:`~shoulder_pin.statics.problem.StaticProblem` with every
+reaction map (SC, AC, GH) and, for the LP criteria, the LP's cost and rows, which is what
+:func:`shoulder_pin.statics.build_problem` returns.
+
+Supported options: every criterion (the LP criteria's cost is formed from the filled capacities),
+every GH cone, every ``sc_axial`` mode, reserves, ``balance_elbow``; passive "off" and "rigid" in the
+kernels ("equilibrium" falls back to numpy and allocates); both path modes ("shortest": ~0.8 ms a tick
+for its geodesic wraps); velocities and accelerations (inertial torques by Pinocchio's RNEA).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from shoulder_pin.glenoid import glenoid_axes, glenoid_cone
+from shoulder_pin.hill import hill_parameters, muscle_capacity
+from shoulder_pin.kernels.arms import add_generalized_force
+from shoulder_pin.kernels.kinematics import REVOLUTE as _REVOLUTE
+from shoulder_pin.kernels.kinematics import SPHERICAL as _SPHERICAL
+from shoulder_pin.kernels.kinematics import forward_kinematics
+from shoulder_pin.kernels.statics import contact_columns, fill_qp
+from shoulder_pin.loads import Load, applied_forces
+from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
+from shoulder_pin.paths import GHCoordinates, new_path_workspace
+from shoulder_pin.posture import Posture
+from shoulder_pin.rhythm import contact_ellipsoid_scales
+from shoulder_pin.solvers import QPProblem
+from shoulder_pin.statics.options import (
+    CONTACT_UNIT,
+    LP_CRITERIA,
+    MPA,
+    REACTION_JOINTS,
+    REG_A,
+    StaticsOptions,
+    muscle_weights,
+)
+from shoulder_pin.statics.problem import StaticProblem
+from shoulder_pin.statics.reference import build_problem_reference
+
+__all__ = ["PoseQP", "RealtimeProblem"]
+
+_SCAPULA = BODIES.index("scapula")
+_HUMERUS = BODIES.index("humerus")
+
+
+class PoseQP:
+    """Layout + buffers of the pose QP (see the module docstring). Arrays are overwritten by each fill.
+
+    One object belongs to one thread at a time (keep one per :class:`~shoulder_pin.data.ShoulderData`).
+    """
+
+    def __init__(self, model: Model, options: StaticsOptions, reference: Posture | None = None):
+        self.model, self.options = model, options
+        if reference is None:
+            from shoulder_pin.rhythm import rhythm_posture
+
+            reference = rhythm_posture(model, 0.0).posture
+        # the layout from the reference builder, computed in a data object of its own
+        ref = build_problem_reference(model, reference, (), options, data=model.create_data())
+        self.template = ref
+        qp = ref.qp
+        self.n, self.n_eq, self.n_in = qp.n, qp.n_eq, qp.n_in
+        self.slices, self.row_names = ref.slices, ref.row_names
+        m = model.n_muscles
+        self.S = np.ascontiguousarray(ref.row_selection)
+        self.A_full = np.array(ref.A_full)  # constant columns (reserves, ligament) stay as built
+        self.b_full = np.zeros(model.nv)
+        self.H, self.g = np.array(qp.H), np.array(qp.g)
+        self.A, self.b = np.array(qp.A), np.array(qp.b)
+        self.C, self.l, self.u = np.array(qp.C), np.array(qp.l), np.array(qp.u)
+        self.lb, self.ub = np.array(qp.lb), np.array(qp.ub)
+        self.F0_gh, self.G_gh = np.zeros(3), np.zeros((3, self.n))
+        cone = glenoid_cone(options.gh_stability, np.eye(3), options.cone_facets)
+        self.cone_local = np.zeros((0, 3)) if cone is None else np.ascontiguousarray(cone.rows)
+        p = hill_parameters(model)
+        self._hill = (p.max_isometric_force, p.optimal_fiber_length, p.tendon_slack_length, p.thickness)
+        self._lopt = p.optimal_fiber_length
+        self.weights = np.ascontiguousarray(muscle_weights(model, options.weights), dtype=float)
+        self._stress_scale = 1.0 / (p.pcsa * MPA)
+        self.scale = self._stress_scale.copy()
+        self.stress_objective = options.criterion in ("stress2", "volume_stress2")
+        self.passive_on = options.passive != "off"
+        # kinematics buffers
+        self.pm = model.pin_spherical
+        self.data = self.pm.createData()
+        self._zero_v = np.zeros(model.nv)
+        self._q = np.zeros(self.pm.nq)
+        self._frames_current = False
+        # compiled kinematics: the body frames (BODIES order), then the TS and AI contact landmarks
+        pm = self.pm
+        e = model.thoracic_ellipsoid
+        frames = [pm.frames[model.frame_ids[n]] for n in (*BODIES, *e.landmarks)]
+        self._fk = (np.array(pm.parents, dtype=np.int64),
+                    np.array([_SPHERICAL if pm.joints[i].nq == 4 else _REVOLUTE for i in range(pm.njoints)], dtype=np.int64),
+                    np.array([pm.joints[i].idx_q for i in range(pm.njoints)], dtype=np.int64),
+                    np.array([np.asarray(pm.joints[i].extract().axis, float) if pm.joints[i].nq == 1 and i > 0
+                              else np.zeros(3) for i in range(pm.njoints)]),
+                    np.array([pm.jointPlacements[i].rotation for i in range(pm.njoints)]),
+                    np.array([pm.jointPlacements[i].translation for i in range(pm.njoints)]),
+                    np.array([f.parentJoint for f in frames], dtype=np.int64),
+                    np.array([f.placement.rotation for f in frames]), np.array([f.placement.translation for f in frames]))
+        self._joint_R_all, self._joint_t_all = np.zeros((pm.njoints, 3, 3)), np.zeros((pm.njoints, 3))
+        self._frame_R, self._frame_t = np.zeros((len(frames), 3, 3)), np.zeros((len(frames), 3))
+        self._fk_work = np.zeros((2, 3, 3))
+        nb = len(BODIES)
+        self.R, self.t = self._frame_R[:nb], self._frame_t[:nb]  # views: filled by the kinematics kernel
+        self.contact_points = self._frame_t[nb:nb + 2]
+        self.joint_R, self.joint_c = self._joint_R_all[1:6], self._joint_t_all[1:6]
+        self.joint_child = np.array(JOINT_CHILD_BODY, dtype=np.int64)
+        self.forearm_axes = np.array([np.asarray(self.pm.joints[J].extract().axis, float) for J in (4, 5)])
+        self.R_gh = np.zeros((3, 3))
+        self.ws = new_path_workspace(model, options.path_mode)  # its own buffers: the tick reads them after the run
+        self.gh = GHCoordinates(model)
+        self._ellipsoid = (np.asarray(e.centre, float), np.ascontiguousarray(e.rotation, dtype=float),
+                           np.asarray(e.radii, float), np.asarray(contact_ellipsoid_scales(model), float))
+        self.cols, self.dirs = np.zeros((model.nv, 2)), np.zeros((2, 3))
+        self.allowed = np.zeros(2, dtype=np.bool_)
+        self._normal, self._zero3 = np.zeros(3), np.zeros(3)
+        self.tau_req, self.tau_ext = np.zeros(model.nv), np.zeros(model.nv)
+        self.gh_rnea, self.gh_load = np.zeros(3), np.zeros(3)
+        self._gh_joint = self.pm.getJointId("gh")
+        self.body_weight = ref.body_weight
+        self.m = m
+        self.applied: tuple = ()  # the last fill's applied forces (body, point, force, couple), thorax frame
+        self.lp = options.criterion in LP_CRITERIA
+        self._H_layout, self._g_layout = np.array(qp.H), np.array(qp.g)
+
+    def fill(self, q: np.ndarray, loads: Sequence[Load] = (), velocity: np.ndarray | None = None,
+             acceleration: np.ndarray | None = None) -> None:
+        """Fill every array for the spherical configuration ``q`` (14,) and ``loads`` (thorax frame);
+        ``velocity``/``acceleration`` (11,) [rad/s, rad/s²] add the inertial torques (default zero)."""
+        self.kinematics(q, velocity, acceleration)
+        self.paths()
+        self.moment_arms()
+        self.capacity()
+        self.assemble(loads)
+
+    # the stages of fill(), in order (separate for the benchmark)
+    def kinematics(self, q: np.ndarray, velocity: np.ndarray | None = None, acceleration: np.ndarray | None = None) -> None:
+        """RNEA torques (Pinocchio) at ``q``: gravity, plus inertia when ``velocity``/``acceleration`` (11,)
+        are given; body, contact and joint frames (compiled); GH coordinates."""
+        pm, data = self.pm, self.data
+        self._q[:] = q
+        self._frames_current = False
+        v = self._zero_v if velocity is None else velocity
+        a = self._zero_v if acceleration is None else acceleration
+        self.tau_req[:] = pin.rnea(pm, data, q, v, a)  # fills data.f (joint frames)
+        forward_kinematics(q, *self._fk, self._joint_R_all, self._joint_t_all, self._frame_R, self._frame_t,
+                           self._fk_work)
+        R = self.R
+        np.matmul(R[_SCAPULA].T, R[_HUMERUS], out=self.R_gh)
+        self.q_gh, self.gh_rates = self.gh(self.R_gh)
+
+    def pinocchio_data(self) -> pin.Data:
+        """Pinocchio data with every joint and frame placement of the last :meth:`kinematics` call."""
+        if not self._frames_current:
+            pin.framesForwardKinematics(self.pm, self.data, self._q)
+            self._frames_current = True
+        return self.data
+
+    def paths(self) -> np.ndarray:
+        """Muscle paths (compiled), each muscle's moment arms and subtree forces with it; returns the
+        lengths (m,) [m]."""
+        return self.ws.run(self.R, self.t, self.q_gh[1], self._joint_frames())
+
+    def _joint_frames(self) -> tuple:
+        return self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self.gh_rates[1]
+
+    def moment_arms(self) -> np.ndarray:
+        """Moment arms (11, m) [m] and the per-joint subtree forces of the last paths (computed by
+        :meth:`paths` already; otherwise here)."""
+        if self.ws.arms_current:
+            return self.ws.arms
+        return self.ws.moment_arms(*self._joint_frames())
+
+    def capacity(self) -> None:
+        """``f_act``, ``f_pas`` (m,) [N] of the last paths."""
+        ws = self.ws
+        if self.options.passive == "equilibrium":
+            _f_act, f_pas = muscle_capacity(self.model, ws.lengths, "equilibrium")  # f_act: the kernel's (rigid)
+            ws.capacity(*self._hill, False)
+            ws.f_pas[:] = f_pas
+        else:
+            ws.capacity(*self._hill, self.passive_on)
+        if self.options.criterion == "volume_stress2":
+            np.multiply(self._stress_scale, ws.fibre_length, out=self.scale)
+            self.scale /= self._lopt
+
+    def assemble(self, loads: Sequence[Load] = ()) -> None:
+        """Loads, scapulothoracic contacts and the QP arrays (compiled fill)."""
+        data, ws, R = self.data, self.ws, self.R
+        self.tau_ext[:] = 0.0
+        self.gh_load[:] = 0.0
+        self.applied = ()
+        if loads:
+            data = self.pinocchio_data()  # the loads' points
+            self.applied = applied_forces(self.model, data, tuple(loads))
+            for body, point, force, couple in self.applied:
+                add_generalized_force(self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, body,
+                                      point, force, couple, self.tau_ext)
+                if body >= _HUMERUS:
+                    self.gh_load += force
+        centre, rot, radii, scales = self._ellipsoid
+        contact_columns(self.contact_points, centre, rot, radii, scales, self.options.contact_tolerance, _SCAPULA,
+                        self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self._zero3, self._normal,
+                        self.cols, self.dirs, self.allowed)
+        # RNEA's force through the GH joint, from its joint frame (data.f) to the thorax frame
+        np.matmul(self.joint_R[BALL_JOINTS.index("gh")], data.f[self._gh_joint].linear, out=self.gh_rnea)
+        fill_qp(ws.arms, ws.f_act, ws.f_pas, self.cols, self.allowed, self.tau_req, self.tau_ext, self.S, ws.subtree[2],
+                self.gh_rnea, self.gh_load, self.cone_local, R[_SCAPULA], self.weights, self.scale, REG_A,
+                CONTACT_UNIT, self.stress_objective, self.A_full, self.b_full, self.H, self.g, self.A, self.b,
+                self.C, self.u, self.ub, self.F0_gh, self.G_gh)
+        if self.lp:  # the LP criteria's QP keeps the layout's regularisation only (its cost is lp_cost)
+            np.copyto(self.H, self._H_layout)
+            np.copyto(self.g, self._g_layout)
+
+    # -- the filled QP as a StaticProblem (copies), for solve() and the studies --------------------
+    def static_problem(self) -> StaticProblem:
+        """The last fill as a :class:`~shoulder_pin.statics.problem.StaticProblem` (copies of the arrays): the
+        QP, every reaction map (SC, AC, GH; thorax frame), the bone rotations, the glenoid axis, the loads'
+        parts of ``b`` and ``u``, and for the LP criteria the LP cost or rows."""
+        _model, ws, n, m = self.model, self.ws, self.n, self.m
+        sl = self.slices
+        R = self.R
+        data = self.data
+        reactions = {}
+        for J, (joint, (child, _bone)) in enumerate(REACTION_JOINTS.items()):
+            G = np.zeros((3, n))
+            sub = ws.subtree[J]
+            G[:, sl["a"]] = sub * ws.f_act
+            load_force = np.zeros(3)
+            for body, _p, f, _c in self.applied:
+                if body >= child:
+                    load_force += f
+            jid = self.pm.getJointId(joint)
+            F0 = sub @ ws.f_pas - self.joint_R[J] @ data.f[jid].linear + load_force
+            if child <= _SCAPULA:
+                G[:, sl["c"]] = self.dirs.T * CONTACT_UNIT
+            reactions[joint] = (F0, G)
+        bone_rotations = {b: R[BODIES.index(b)].copy() for b in ("thorax", "clavicle", "scapula")}
+        cone_rows = self.cone_local @ R[_SCAPULA].T if self.n_in else None
+        gh_load = np.zeros(3)
+        for body, _p, f, _c in self.applied:
+            if body >= _HUMERUS:
+                gh_load += f
+        u_load = -cone_rows @ gh_load if cone_rows is not None else np.zeros(0)
+        qp = QPProblem.build(self.H, self.g, A=self.A, b=self.b, C=self.C, l=self.l, u=self.u, lb=self.lb, ub=self.ub)
+        lp_cost = lp_ub = None
+        if self.lp:
+            w = self.weights
+            stress = ws.f_act * self._stress_scale
+            lp_cost = np.zeros(n)
+            if self.options.criterion == "stress1":
+                lp_cost[sl["a"]] = w * stress
+            else:  # minmax: one more variable t, rows w (stress a + pass) − t ≤ 0
+                lp_ub = (np.hstack([np.diag(w * stress), np.zeros((m, n - m)), -np.ones((m, 1))]),
+                         -w * ws.f_pas * self._stress_scale)
+        return StaticProblem(self.options, qp, self.row_names, m, dict(sl), ws.f_act.copy(), ws.f_pas.copy(),
+                             self.A_full.copy(), self.b_full.copy(), self.template.sc_axis, reactions, bone_rotations,
+                             R[_SCAPULA] @ glenoid_axes()[:, 0], self.body_weight, lp_cost, lp_ub,
+                             -(self.S @ self.tau_ext), u_load, self.S, cone_rows)
+
+
+#: the name the real-time solver and earlier releases use
+RealtimeProblem = PoseQP

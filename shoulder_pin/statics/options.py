@@ -1,0 +1,89 @@
+"""Choices of the static optimization and the constants of the pose QP's units.
+
+:class:`StaticsOptions` names the criterion, the glenoid stability cone, the SC axial mode, reserves,
+the elbow row, passive force, the contact tolerance and the path mode (see :mod:`shoulder_pin.statics`
+for the formulation). Units inside the QP: activations (dimensionless), contact forces in kN
+(``CONTACT_UNIT``), moments in N·m; stresses in MPa.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shoulder_pin.errors import UnknownNameError
+from shoulder_pin.glenoid import GH_CONES
+from shoulder_pin.hill import PASSIVE_MODES
+from shoulder_pin.model import Model
+from shoulder_pin.paths import PATH_MODES
+
+__all__ = ["CONTACT_UNIT", "CRITERIA", "LP_CRITERIA", "MPA", "PROXQP_DEFAULTS", "REACTION_JOINTS", "REG_A", "REG_C",
+           "SC_AXIAL_MODES", "StaticsOptions", "muscle_weights"]
+
+CRITERIA = ("stress2", "volume_stress2", "activation2", "stress1", "minmax")
+LP_CRITERIA = ("stress1", "minmax")
+SC_AXIAL_MODES = ("free", "balanced", "ligament")
+#: joint → (child body index, the body its reaction is reported in)
+REACTION_JOINTS = {"sc": (1, "thorax"), "ac": (2, "clavicle"), "gh": (3, "scapula")}
+MPA = 1e6
+CONTACT_UNIT = 1000.0  # contact unknowns are in kN inside the QP (activations are O(1) too)
+REG_A, REG_C = 1e-8, 1e-8
+#: ProxSuite settings for the statics: its default primal-infeasibility threshold (1e-4) certified
+#: feasible shoulder poses as infeasible (checked against quadprog, DAQP and HiGHS).
+PROXQP_DEFAULTS = {"eps_abs": 1e-9, "eps_primal_inf": 1e-9, "max_iter": 2000}
+
+
+@dataclass(frozen=True)
+class StaticsOptions:
+    """Choices of the static optimization (see the module docstring)."""
+
+    criterion: str = "stress2"
+    weights: Any = None  # None, or {muscle name or alias: weight}, or an (m,) array
+    gh_stability: str | bool = "kian2019"  # a cone of shoulder_pin.glenoid.GH_CONES, "none"; True/False accepted
+    cone_facets: int = 16
+    sc_axial: str = "free"
+    sc_ligament_limit: float = 2.0  # [N·m]
+    reserves: bool = False
+    reserve_weight: float = 1e4  # per (N·m)²
+    balance_elbow: bool = False
+    passive: str = "off"  # see shoulder_pin.hill: the source's passive parameters overload the adducted arm
+    contact_tolerance: float = 0.005  # a landmark farther than this from its ellipsoid cannot push [m]
+    path_mode: str = "opensim"  # shoulder_pin.paths.PATH_MODES
+
+    def __post_init__(self) -> None:
+        if isinstance(self.gh_stability, bool):  # True = the default cone, False = none
+            object.__setattr__(self, "gh_stability", "kian2019" if self.gh_stability else "none")
+        if self.criterion not in CRITERIA:
+            raise UnknownNameError("criterion", self.criterion, CRITERIA)
+        if self.gh_stability not in GH_CONES:
+            raise UnknownNameError("GH stability cone", self.gh_stability, tuple(GH_CONES))
+        if self.sc_axial not in SC_AXIAL_MODES:
+            raise UnknownNameError("sc_axial mode", self.sc_axial, SC_AXIAL_MODES)
+        if self.reserves and self.criterion in LP_CRITERIA:
+            raise UnknownNameError("criterion with reserves=True", self.criterion,
+                                   tuple(c for c in CRITERIA if c not in LP_CRITERIA))
+        if self.passive not in PASSIVE_MODES:
+            raise UnknownNameError("passive mode", self.passive, PASSIVE_MODES)
+        if self.path_mode not in PATH_MODES:
+            raise UnknownNameError("path mode", self.path_mode, PATH_MODES)
+
+
+def muscle_weights(model: Model, weights: Any) -> np.ndarray:
+    w = np.ones(model.n_muscles)
+    if weights is None:
+        return w
+    if isinstance(weights, dict):
+        for name, value in weights.items():
+            w[list(model.muscle_group(name))] = float(value)
+    else:
+        arr = np.asarray(weights, dtype=float)
+        if arr.shape != w.shape:
+            raise UnknownNameError("weights shape", arr.shape, (f"({model.n_muscles},)",))
+        w = arr.copy()
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise UnknownNameError("weights", "non-positive or non-finite", ("finite values > 0",))
+    return w
+
+

@@ -1,0 +1,204 @@
+"""The pose QP built in numpy: the readable reference of the compiled fill.
+
+:func:`build_problem_reference` writes the formulation of :mod:`shoulder_pin.statics` out in plain
+numpy and Pinocchio, one term per line. The library builds every pose QP with the compiled fill
+(:class:`shoulder_pin.statics.layout.PoseQP`); this reference gives that fill its layout (rows kept,
+variable slices, bounds, constant columns) once per options, and the tests hold the fill to it to
+round-off (``tests/test_compiled_stage.py``). It is not a public engine switch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from shoulder_pin.data import ShoulderData
+from shoulder_pin.glenoid import glenoid_axes, glenoid_cone
+from shoulder_pin.hill import fibre_state, hill_parameters, muscle_capacity
+from shoulder_pin.loads import Load, applied_forces, generalized_force
+from shoulder_pin.model import BODIES, Model
+from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths, point_forces
+from shoulder_pin.paths import MusclePaths, compute_paths
+from shoulder_pin.posture import Posture, forward_kinematics
+from shoulder_pin.rhythm import contact_ellipsoid_scales
+from shoulder_pin.solvers import QPProblem
+from shoulder_pin.statics.options import (
+    CONTACT_UNIT,
+    LP_CRITERIA,
+    MPA,
+    REACTION_JOINTS,
+    REG_A,
+    REG_C,
+    StaticsOptions,
+    muscle_weights,
+)
+from shoulder_pin.statics.problem import StaticProblem
+
+__all__ = ["build_problem_reference", "muscle_subtree_forces"]
+
+
+def _contact_columns(model: Model, data: pin.Data, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Generalized forces (11, 2) and thorax-frame forces (2, 3) of a unit push on TS, AI; allowed mask."""
+    e = model.thoracic_ellipsoid
+    scales = contact_ellipsoid_scales(model)
+    cols, forces, allowed = np.zeros((model.nv, 2)), np.zeros((2, 3)), np.zeros(2, bool)
+    for i, name in enumerate(e.landmarks):
+        p = data.oMf[model.frame_ids[name]].translation
+        u = (p - e.centre) @ e.rotation / e.radii
+        s = float(np.linalg.norm(u))
+        normal = e.rotation @ (u / e.radii)
+        normal /= np.linalg.norm(normal)
+        gap = float(np.linalg.norm(p - e.centre)) * (1.0 - scales[i] / s)
+        allowed[i] = abs(gap) <= tol
+        forces[i] = normal
+        cols[:, i] = generalized_force(model, data, BODIES.index("scapula"), p, normal, np.zeros(3))
+    return cols, forces, allowed
+
+
+def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load] = (),
+                            options: StaticsOptions | None = None, *, velocity: np.ndarray | None = None,
+                            acceleration: np.ndarray | None = None, paths: MusclePaths | None = None,
+                            data: ShoulderData | None = None) -> StaticProblem:
+    """The pose's QP in numpy (see :mod:`shoulder_pin.statics`); ``velocity``/``acceleration`` (11,) add inertia.
+
+    ``paths``: the posture's :class:`~shoulder_pin.paths.MusclePaths` if already computed.
+    """
+    o = options or StaticsOptions()
+    paths = paths or compute_paths(model, posture, o.path_mode, data=data)
+    data = forward_kinematics(model, posture, data)  # Pinocchio's data from here on
+    R = moment_arms_from_paths(model, posture, paths, include_forearm=True)  # (11, m)
+    f_act, f_pas = muscle_capacity(model, paths.lengths, o.passive)
+    m = model.n_muscles
+    q = posture.q
+    v = np.zeros(model.nv) if velocity is None else np.asarray(velocity, float)
+    a = np.zeros(model.nv) if acceleration is None else np.asarray(acceleration, float)
+    tau_req = pin.rnea(model.pin_spherical, data, q, v, a).copy()  # gravity (+ inertia); fills data.f
+    forces = applied_forces(model, data, tuple(loads))
+    tau_ext = np.zeros(model.nv)
+    for body, point, force, couple in forces:
+        tau_ext += generalized_force(model, data, body, point, force, couple)
+    contact_cols, contact_dirs, allowed = _contact_columns(model, data, o.contact_tolerance)
+
+    # variable layout
+    slices = {"a": slice(0, m), "c": slice(m, m + 2)}
+    n = m + 2
+    if o.sc_axial == "ligament":
+        slices["lig"] = slice(n, n + 1)
+        n += 1
+    if o.reserves:
+        slices["r"] = slice(n, n + 9)
+        n += 9
+    A_full = np.zeros((model.nv, n))
+    A_full[:, slices["a"]] = R * f_act
+    A_full[:, slices["c"]] = contact_cols * CONTACT_UNIT
+    sc_axis = model.joints["ac"].centre_in_parent - model.joints["sc"].centre_in_child
+    sc_axis = sc_axis / np.linalg.norm(sc_axis)
+    if "lig" in slices:
+        A_full[0:3, slices["lig"]] = sc_axis[:, None]
+    if "r" in slices:
+        A_full[0:9, slices["r"]] = np.eye(9)
+    b_full = tau_req - R @ f_pas - tau_ext
+
+    # kept rows
+    basis = np.linalg.svd(np.eye(3) - np.outer(sc_axis, sc_axis))[0][:, :2].T  # 2 directions ⟂ the axis
+    sel, names = [], []
+    if o.sc_axial == "free":
+        sel.append(np.hstack([basis, np.zeros((2, model.nv - 3))]))
+        names += ["sc_perp1", "sc_perp2"]
+    else:
+        sel.append(np.eye(model.nv)[0:3])
+        names += list(JOINT_ROWS[0:3])
+    sel.append(np.eye(model.nv)[3:9])
+    names += list(JOINT_ROWS[3:9])
+    if o.balance_elbow:
+        sel.append(np.eye(model.nv)[9:10])
+        names.append("elbow_flexion")
+    S = np.vstack(sel)
+    A_eq, b_eq = S @ A_full, S @ b_full
+    b_load = -S @ tau_ext
+
+    # reactions: force of the distal subtree on the proximal bone = Σ external forces on the subtree
+    owner_forces = muscle_subtree_forces(paths, m)
+    g = np.asarray(model.gravity)
+    reactions, load_force = {}, {}
+    for joint, (child, _bone) in REACTION_JOINTS.items():
+        G = np.zeros((3, n))
+        G[:, slices["a"]] = owner_forces[joint] * f_act
+        jid = model.pin_spherical.getJointId(joint)
+        load_force[joint] = sum((f for body, _p, f, _c in forces if body >= child), np.zeros(3))
+        F0 = owner_forces[joint] @ f_pas - data.oMi[jid].rotation @ data.f[jid].linear + load_force[joint]
+        # (the RNEA term is Σ m (g − a_com) of the subtree)
+        if child <= BODIES.index("scapula"):
+            G[:, slices["c"]] = contact_dirs.T * CONTACT_UNIT
+        reactions[joint] = (F0, G)
+    rot = {b: data.oMf[model.frame_ids[b]].rotation.copy() for b in ("thorax", "clavicle", "scapula")}
+    glen_axis = rot["scapula"] @ glenoid_axes()[:, 0]
+
+    # bounds
+    lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
+    lb[slices["a"]], ub[slices["a"]] = 0.0, 1.0
+    lb[slices["c"]] = 0.0
+    ub[slices["c"]] = np.where(allowed, np.inf, 0.0)
+    if "lig" in slices:
+        lb[slices["lig"]], ub[slices["lig"]] = -o.sc_ligament_limit, o.sc_ligament_limit
+
+    # cone
+    cone = glenoid_cone(o.gh_stability, rot["scapula"], o.cone_facets)
+    if cone is not None:
+        F0, G = reactions["gh"]
+        C, u = cone.rows @ G, -cone.rows @ F0
+        lo = np.full(len(u), -np.inf)
+        u_load = -cone.rows @ load_force["gh"]
+    else:
+        C, u, lo, u_load = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0)
+
+    # objective
+    p = hill_parameters(model)
+    w = muscle_weights(model, o.weights)
+    H, gvec = np.zeros((n, n)), np.zeros(n)
+    ia = np.arange(m)
+    if o.criterion in ("stress2", "volume_stress2"):
+        scale = 1.0 / (p.pcsa * MPA)
+        if o.criterion == "volume_stress2":
+            scale = scale * fibre_state(model, paths.lengths, o.passive).active_length / p.optimal_fiber_length
+        H[ia, ia] = 2 * w * (f_act * scale) ** 2
+        gvec[ia] = 2 * w * f_act * f_pas * scale**2
+    elif o.criterion == "activation2":
+        H[ia, ia] = 2 * w
+    H[ia, ia] += 2 * REG_A
+    ic = np.arange(m, m + 2)
+    H[ic, ic] = 2 * REG_C
+    if "r" in slices:
+        ir = np.arange(slices["r"].start, slices["r"].stop)
+        H[ir, ir] = 2 * o.reserve_weight
+    if "lig" in slices:
+        H[slices["lig"], slices["lig"]] = 2 * REG_C
+    lp_cost = lp_ub = None
+    if o.criterion in LP_CRITERIA:
+        stress = f_act / (p.pcsa * MPA)
+        lp_cost = np.zeros(n)
+        if o.criterion == "stress1":
+            lp_cost[ia] = w * stress
+        else:  # minmax: one more variable t, rows w (stress a + pass) − t ≤ 0
+            lp_ub = (np.hstack([np.diag(w * stress), np.zeros((m, n - m)), -np.ones((m, 1))]),
+                     -w * f_pas / (p.pcsa * MPA))
+    qp = QPProblem.build(H, gvec, A=A_eq, b=b_eq, C=C, l=lo, u=u, lb=lb, ub=ub)
+    return StaticProblem(o, qp, tuple(names), m, slices, f_act, f_pas, A_full, b_full, sc_axis, reactions, rot,
+                         glen_axis, float(model.body_mass * np.linalg.norm(g)), lp_cost, lp_ub, b_load, u_load, S,
+                         None if cone is None else cone.rows)
+
+
+def muscle_subtree_forces(paths: MusclePaths, m: int) -> dict[str, np.ndarray]:
+    """Per joint, (3, m): the force a muscle of unit tension exerts on the subtree distal to the joint."""
+    _P, f, body, owner, _rate = point_forces(paths)
+    out = {}
+    for joint, (child, _b) in REACTION_JOINTS.items():
+        mask = body >= child
+        per = np.zeros((m, 3))
+        np.add.at(per, owner[mask], f[mask])
+        out[joint] = -per.T
+    return out
+
+

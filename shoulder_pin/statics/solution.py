@@ -1,0 +1,293 @@
+"""From a solved pose QP to a :class:`StaticSolution`: the one place that turns ``x`` into outputs.
+
+Every driver (:func:`shoulder_pin.statics.solve`, trajectories, batches) ends here:
+:func:`solution_from_problem` checks the solution (finite, equilibrium residual), computes the
+activations, tensions, contact forces, SC/AC/GH reactions (thorax and bone frames, N and % BW), the GH
+angle to the glenoid axis and the carried SC axial moment, and for a pose that is not solved diagnoses
+which joint axes or constraints cannot be met and the largest feasible scale of the loads.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shoulder_pin.model import Model
+from shoulder_pin.solvers import QPResult, solve_lp, solve_qp
+from shoulder_pin.statics.options import (
+    CONTACT_UNIT,
+    LP_CRITERIA,
+    PROXQP_DEFAULTS,
+    REACTION_JOINTS,
+)
+from shoulder_pin.statics.problem import StaticProblem
+
+__all__ = ["RESIDUAL_TOL", "StaticSolution", "solution_from_problem", "solve_problem", "solve_with_named_solver"]
+
+#: an equilibrium residual above this [N·m] is never reported as optimal
+RESIDUAL_TOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class StaticSolution:
+    """Result of one pose. Forces [N], moments [N·m], frames named per field."""
+
+    status: str  # "optimal", "infeasible", "max_iter" or "error"
+    activations: np.ndarray  # (m,)
+    forces: np.ndarray  # (m,) muscle tension [N]
+    contact_forces: np.ndarray  # (2,) thorax push on TS, AI [N]
+    reactions: dict[str, dict[str, np.ndarray]]  # joint → {"thorax": F, "bone": F}: force of the distal part on the proximal bone
+    gh_force_bw: float
+    gh_angle_deg: float  # angle between the GH force and the glenoid axis (into the glenoid)
+    residual: float  # max |equilibrium error| over the kept rows [N·m]
+    sc_axial_moment: float  # moment about the clavicle axis carried by the SC joint [N·m]
+    reserves: np.ndarray
+    objective: float
+    solve_time_s: float
+    iterations: int
+    muscle_names: tuple[str, ...]
+    infeasible_axes: tuple[str, ...] = ()
+    max_load_scale: float | None = None
+    message: str = ""
+    qp_method: str = ""  # how the QP was solved: "active_set", "proxsuite", "proxsuite_cold", a qpsolvers name, "highs" (LP)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "optimal"
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary with the CLI's keys."""
+        return {
+            "status": self.status,
+            "activations": dict(zip(self.muscle_names, map(float, self.activations))),
+            "forces": dict(zip(self.muscle_names, map(float, self.forces))),
+            "contact_forces": {"ts": float(self.contact_forces[0]), "ai": float(self.contact_forces[1])},
+            "gh_force_N": [float(v) for v in self.reactions["gh"]["thorax"]],
+            "gh_force_bw": self.gh_force_bw,
+            "gh_angle_deg": self.gh_angle_deg,
+            "residual_Nm": self.residual,
+            "sc_axial_moment_Nm": self.sc_axial_moment,
+            "objective": self.objective,
+            "solve_time_s": self.solve_time_s,
+            "infeasible_axes": list(self.infeasible_axes),
+            "max_load_scale": self.max_load_scale,
+            "message": self.message,
+            "qp_method": self.qp_method,
+        }
+
+
+def solve_with_named_solver(problem: StaticProblem, solver: str, **solver_options: Any) -> tuple[QPResult, np.ndarray]:
+    o = problem.options
+    if o.criterion in LP_CRITERIA:
+        qp = problem.qp
+        n = qp.n
+        if o.criterion == "minmax":
+            c = np.zeros(n + 1)
+            c[-1] = 1.0
+            A_eq = np.hstack([qp.A, np.zeros((qp.n_eq, 1))])
+            A_ub, b_ub = problem.lp_ub
+            if qp.n_in:
+                A_ub = np.vstack([A_ub, np.hstack([qp.C, np.zeros((qp.n_in, 1))])])
+                b_ub = np.concatenate([b_ub, qp.u])
+            bounds = (np.append(qp.lb, 0.0), np.append(qp.ub, np.inf))
+            res = solve_lp(c, A_eq, qp.b, A_ub, b_ub, bounds)
+            return res, res.x[:n]
+        A_ub = qp.C if qp.n_in else None
+        b_ub = qp.u if qp.n_in else None
+        res = solve_lp(problem.lp_cost, qp.A, qp.b, A_ub, b_ub, (qp.lb, qp.ub))
+        return res, res.x
+    if solver == "proxqp":
+        for key, value in PROXQP_DEFAULTS.items():
+            solver_options.setdefault(key, value)
+    res = solve_qp(problem.qp, solver, **solver_options)
+    return res, res.x
+
+
+def solve_problem(model: Model, problem: StaticProblem, *, solver: str = "proxqp", diagnose: bool = True,
+                  **solver_options: Any) -> StaticSolution:
+    """Solve a built problem with the named solver and compute every output (reactions, residuals,
+    diagnosis if infeasible).
+
+    When ProxSuite (the default) does not end optimal, the installed :data:`FALLBACK_SOLVERS` are tried
+    before anything is reported (ProxSuite was seen to return "error" on feasible problems near the
+    feasibility boundary that quadprog solves to 1e-11); ``qp_method`` names the solver that answered.
+    """
+    t0 = time.perf_counter()
+    res, x = solve_with_named_solver(problem, solver, **solver_options)
+    if solver == "proxqp" and problem.options.criterion not in LP_CRITERIA and not _accepted(problem, res, x):
+        for other in fallback_solvers():
+            try:
+                res2, x2 = solve_with_named_solver(problem, other)
+            except Exception:  # a back-end that refuses the problem: try the next  # noqa: BLE001
+                continue
+            if _accepted(problem, res2, x2):
+                res, x = res2, x2
+                break
+    elapsed = time.perf_counter() - t0
+    return solution_from_problem(model, problem, res, x, elapsed, diagnose)
+
+
+def _accepted(problem: StaticProblem, res: QPResult, x: np.ndarray) -> bool:
+    """The checks of an "optimal" answer: finite and in equilibrium to :data:`RESIDUAL_TOL`."""
+    qp = problem.qp
+    return res.status == "optimal" and bool(np.all(np.isfinite(x))) and \
+        (not qp.n_eq or float(np.max(np.abs(qp.A @ x - qp.b))) <= RESIDUAL_TOL)
+
+
+def solution_from_problem(model: Model, problem: StaticProblem, res: QPResult, x: np.ndarray, elapsed: float,
+                          diagnose: bool, *, method: str = "") -> StaticSolution:
+    """The outputs of ``problem`` at ``x`` (the solver's result ``res``).
+
+    ``status`` is "optimal" only if the solver said so, every entry of ``x`` and every output is finite,
+    and the equilibrium residual is at most :data:`RESIDUAL_TOL` (NaN-safe tests: a NaN never passes).
+    A pose that is not solved is diagnosed (``diagnose=True``): "infeasible" with the joint axes (and the
+    glenoid cone, ``"gh_cone"``) that cannot be met, and the largest feasible scale of the loads.
+    """
+    sl = problem.slices
+    status, message = res.status, ""
+    finite_x = bool(np.all(np.isfinite(x)))
+    if not finite_x:
+        x = np.where(np.isfinite(x), x, 0.0)
+        if status == "optimal":
+            status, message = "error", f"{res.solver} returned non-finite values"
+    a = np.clip(x[sl["a"]], 0.0, 1.0)
+    c = np.maximum(x[sl["c"]], 0.0) * CONTACT_UNIT
+    forces = problem.f_act * a + problem.f_pas
+    qp = problem.qp
+    residual = float(np.max(np.abs(qp.A @ x - qp.b))) if qp.n_eq else 0.0
+    full = problem.A_full @ x - problem.b_full
+    sc_axial = float(-problem.sc_axis @ full[0:3])
+    if status == "optimal" and not residual <= RESIDUAL_TOL:
+        status, message = "max_iter", f"equilibrium residual {residual:.3g} N·m > {RESIDUAL_TOL:g}"
+    reactions = {}
+    for joint, (F0, G) in problem.reactions.items():
+        F = F0 + G @ x
+        bone = REACTION_JOINTS[joint][1]
+        reactions[joint] = {"thorax": F, "bone": problem.bone_rotations[bone].T @ F}
+    F_gh = reactions["gh"]["thorax"]
+    mag = float(np.linalg.norm(F_gh))
+    angle = float(np.degrees(np.arccos(np.clip(-F_gh @ problem.glenoid_axis / mag, -1, 1)))) if mag > 0 else 0.0
+    outputs_finite = all(np.all(np.isfinite(v)) for v in (a, c, forces, F_gh)) and np.isfinite(sc_axial)
+    if status == "optimal" and not outputs_finite:
+        status, message = "error", "the solution's outputs are not finite"
+    infeasible_axes: tuple[str, ...] = ()
+    max_scale = None
+    if status != "optimal" and diagnose:
+        infeasible_axes, max_scale, diagnosis = diagnose_problem(problem)
+        if infeasible_axes:
+            status, message = "infeasible", diagnosis
+        elif status == "infeasible":  # an LP meets every row and the cone: the QP solver's certificate was wrong
+            status = "error"
+            message = f"{res.solver} reported infeasible but an LP meets every row and the cone"
+    reserves = x[sl["r"]] if "r" in sl else np.zeros(0)
+    # qpsolvers back-ends and the LPs give no objective for a failed solve: evaluate it at x
+    objective = float(res.objective) if np.isfinite(res.objective) else float(problem.qp.objective(x))
+    return StaticSolution(status, a, forces, c, reactions, mag / problem.body_weight, angle, residual, sc_axial,
+                          reserves, objective, elapsed, int(res.iterations), model.muscle_names,
+                          infeasible_axes, max_scale, message, method or res.solver)
+
+
+#: a slack above this (N·m for joint rows, N for cone rows) names its row as one that cannot be met
+DIAGNOSIS_TOL = 1e-6
+
+
+def diagnose_problem(problem: StaticProblem) -> tuple[tuple[str, ...], float | None, str]:
+    """Which kept rows and constraints cannot be met, and the largest feasible load scale.
+
+    An LP with a slack on every equality row (``A x + r⁺ − r⁻ = b``) and on the glenoid-cone rows
+    (``C x − s ≤ u``), minimising the sum of slacks, always has a solution when the bounds do; the rows
+    whose slack is needed are named (the cone as ``"gh_cone"``). Returns ``(names, scale, message)``.
+    """
+    qp = problem.qp
+    n, k, p = qp.n, qp.n_eq, qp.n_in
+    # variables [x, r+, r-, s]: A x + r+ − r- = b, C x − s ≤ u, minimise Σ (r+ + r-) + Σ s
+    c = np.concatenate([np.zeros(n), np.ones(2 * k + p)])
+    A_eq = np.hstack([qp.A, np.eye(k), -np.eye(k), np.zeros((k, p))])
+    A_ub = np.hstack([qp.C, np.zeros((p, 2 * k)), -np.eye(p)]) if p else None
+    b_ub = qp.u if p else None
+    bounds = (np.concatenate([qp.lb, np.zeros(2 * k + p)]), np.concatenate([qp.ub, np.full(2 * k + p, np.inf)]))
+    res = solve_lp(c, A_eq, qp.b, A_ub, b_ub, bounds)
+    names: tuple[str, ...]
+    if res.status == "optimal":
+        need = res.x[n:n + k] + res.x[n + k:n + 2 * k]
+        names = tuple(name for name, v in zip(problem.row_names, need) if v > DIAGNOSIS_TOL)
+        if p and np.max(res.x[n + 2 * k:]) > DIAGNOSIS_TOL:
+            names += ("gh_cone",)
+    else:  # only the bounds can make the slack LP fail: nothing can be met
+        names = ("bounds",)
+    scale = largest_load_scale(problem) if names else None
+    msg = f"cannot balance {', '.join(names)}" if names else ""
+    if scale is not None and names:
+        msg += f"; the largest feasible scale of the given loads is {scale:.3g}" if scale > 0 else \
+            "; the pose cannot be held even without the external loads"
+    return names, scale, msg
+
+
+def _feasible_at_scale(problem: StaticProblem, scale: float) -> bool:
+    """True if the pose QP with the loads scaled by ``scale`` is solved to optimality (ProxSuite, then the
+    installed fallbacks) with a finite solution whose residual is at most :data:`RESIDUAL_TOL`."""
+    qp = problem.qp
+    assert problem.b_load is not None and problem.u_load is not None
+    scaled = qp.replace(b=qp.b + (scale - 1.0) * problem.b_load, u=qp.u + (scale - 1.0) * problem.u_load)
+    for solver in ("proxqp", *fallback_solvers()):
+        try:
+            opts = dict(PROXQP_DEFAULTS) if solver == "proxqp" else {}
+            res = solve_qp(scaled, solver, **opts)
+        except Exception:  # a back-end that refuses the problem counts as a failed try  # noqa: BLE001
+            continue
+        if res.status == "optimal" and np.all(np.isfinite(res.x)) and \
+                (not scaled.n_eq or np.max(np.abs(scaled.A @ res.x - scaled.b)) <= RESIDUAL_TOL):
+            return True
+    return False
+
+
+def largest_load_scale(problem: StaticProblem, *, bisection_steps: int = 20) -> float | None:
+    """Largest s ≥ 0 such that the loads scaled by s can be carried; None if the pose has no loads.
+
+    An LP in (x, s) gives the bound s*; the QP is then solved at s* and, if that fails (on the boundary
+    the feasible set is thin), the largest scale the QP solves is found by bisection on [0, s*]
+    (``bisection_steps`` halvings), so the reported scale is one at which the pose QP is solved.
+    """
+    qp = problem.qp
+    if problem.b_load is None or problem.u_load is None or not np.any(problem.b_load) and not np.any(problem.u_load):
+        return None
+    b0 = qp.b - problem.b_load
+    A_eq = np.hstack([qp.A, -problem.b_load[:, None]])
+    A_ub = b_ub = None
+    if qp.n_in:
+        u0 = qp.u - problem.u_load
+        A_ub, b_ub = np.hstack([qp.C, -problem.u_load[:, None]]), u0
+    c = np.zeros(qp.n + 1)
+    c[-1] = -1.0
+    bounds = (np.append(qp.lb, 0.0), np.append(qp.ub, 1e6))
+    res = solve_lp(c, A_eq, b0, A_ub, b_ub, bounds)
+    if res.status != "optimal" or not np.isfinite(res.x[-1]):
+        return 0.0
+    upper = float(res.x[-1])
+    if upper <= 0.0 or _feasible_at_scale(problem, upper):
+        return upper
+    lo, hi = 0.0, upper
+    if not _feasible_at_scale(problem, lo):
+        return 0.0
+    for _ in range(bisection_steps):
+        mid = 0.5 * (lo + hi)
+        if _feasible_at_scale(problem, mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+#: QP solvers tried, in this order, when ProxSuite fails on a problem (those installed)
+FALLBACK_SOLVERS = ("daqp", "quadprog", "highs", "clarabel", "osqp")
+
+
+def fallback_solvers() -> tuple[str, ...]:
+    """The installed solvers of :data:`FALLBACK_SOLVERS` (qpsolvers names)."""
+    from shoulder_pin.solvers import available_solvers
+
+    installed = set(available_solvers())
+    return tuple(s for s in FALLBACK_SOLVERS if s in installed)
