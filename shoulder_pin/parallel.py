@@ -2,11 +2,21 @@
 
 Workers receive postures as Pinocchio configurations (plain arrays) and load the model from the same
 files as the parent, so their results are those of a serial run.
+
+Workers never outlive the process that started them: on Linux each asks the kernel for SIGKILL when
+its parent dies (``prctl(PR_SET_PDEATHSIG)``, so a SIGKILL of the parent takes the workers with it),
+and a worker whose parent is already gone by the time it starts exits at once. Workers ignore SIGINT:
+a Ctrl-C goes to the parent, which cancels the queued tasks and shuts the pool down.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import multiprocessing
 import os
+import signal
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable
 
@@ -16,9 +26,26 @@ __all__ = ["model_pool", "worker_model"]
 
 _WORKER_MODEL: Model | None = None
 
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
-def _init(urdf: str, muscles: str, body_mass: float) -> None:
+
+def _die_with_parent(parent_pid: int | None) -> None:
+    """Make the kernel SIGKILL this process when its parent dies (Linux; a no-op elsewhere), and exit now
+    if the parent ``parent_pid`` already died between the fork and this call (we were re-parented)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no usable libc: rely on the parent's shutdown alone
+            pass
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _init(urdf: str, muscles: str, body_mass: float, parent_pid: int | None = None) -> None:
     global _WORKER_MODEL
+    _die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     from shoulder_pin.shoulder import load_model
 
     _WORKER_MODEL = load_model(urdf, muscles=muscles, body_mass=body_mass)
@@ -31,11 +58,24 @@ def worker_model() -> Model:
     return _WORKER_MODEL
 
 
-def model_pool(model: Model, workers: int | None = None) -> ProcessPoolExecutor:
+class ModelPool(ProcessPoolExecutor):
+    """A :class:`ProcessPoolExecutor` whose ``with`` block cancels the queued tasks when it ends by an
+    exception (KeyboardInterrupt included) instead of running them all before it returns."""
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> bool:
+        self.shutdown(wait=True, cancel_futures=exc_type is not None)
+        return False
+
+
+def model_pool(model: Model, workers: int | None = None) -> ModelPool:
     """A process pool whose workers each hold a copy of ``model`` (use as a context manager)."""
     n = workers if workers is not None else (os.cpu_count() or 1)
-    return ProcessPoolExecutor(max_workers=max(1, n), initializer=_init,
-                               initargs=(str(model.urdf_path), str(model.muscles_path), model.body_mass))
+    # the workers' parent is this process when they are forked or spawned; a fork server's children
+    # have the server as parent, which stops serving when this process exits
+    ctx = multiprocessing.get_context()  # the context ProcessPoolExecutor would take by default
+    parent = os.getpid() if ctx.get_start_method() in ("fork", "spawn") else None
+    return ModelPool(max_workers=max(1, n), mp_context=ctx, initializer=_init,
+                     initargs=(str(model.urdf_path), str(model.muscles_path), model.body_mass, parent))
 
 
 def chunk_size(n_jobs: int, workers: int) -> int:
