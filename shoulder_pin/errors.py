@@ -12,6 +12,7 @@ __all__ = [
     "ModelFileError",
     "PostureError",
     "ShoulderPinError",
+    "ShoulderPinWarning",
     "SolverError",
     "UnknownNameError",
     "WrappingError",
@@ -20,6 +21,10 @@ __all__ = [
 
 class ShoulderPinError(Exception):
     """Base class of every error shoulder_pin raises on purpose."""
+
+
+class ShoulderPinWarning(UserWarning):
+    """Base class of the warnings shoulder_pin issues (the command line prints them as one line each)."""
 
 
 class ModelFileError(ShoulderPinError):

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
 
-__all__ = ["atomic_target", "to_jsonable", "write_text_atomic"]
+__all__ = ["atomic_target", "remove_stale_temporaries", "to_jsonable", "write_text_atomic"]
+
+#: the random part of a :func:`tempfile.mkstemp` name (CPython: 8 of ``[a-z0-9_]``)
+_MKSTEMP_RANDOM = r"[a-z0-9_]{8}"
 
 
 @contextlib.contextmanager
@@ -25,6 +29,20 @@ def atomic_target(path: str | Path, suffix: str = "") -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+def remove_stale_temporaries(folder: str | Path, stem: str, suffix: str) -> list[Path]:
+    """Remove the temporary files :func:`atomic_target` left in ``folder`` when a process was killed
+    between creating and replacing them: names ``.<stem>.<random><suffix>`` where ``stem`` is a regular
+    expression for the targets' stems (e.g. ``posture_\\d{4}``). Call it only while no other process
+    writes there. Returns the removed paths."""
+    pattern = re.compile(rf"\.(?:{stem})\.{_MKSTEMP_RANDOM}{re.escape(suffix)}")
+    removed = []
+    for path in Path(folder).iterdir():
+        if pattern.fullmatch(path.name) and path.is_file():
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return sorted(removed)
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

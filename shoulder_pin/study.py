@@ -2,32 +2,46 @@
 
 A study is the orientation sweeps of a trajectory (postures × magnitudes × orientations × muscles).
 Each posture's activations go to ``<out>/checkpoints/posture_<i>.npz`` (numpy ``savez``, read back with
-``allow_pickle=False``) through a temporary file and ``os.replace``, together with the study's key
-(masses, step, posture rotations), so ``resume=True`` reuses exactly the postures already done and
-refuses checkpoints of another study.
+``allow_pickle=False``) through a temporary file and ``os.replace``. ``<out>/checkpoints/study.json``
+holds the study's key (postures, masses, step, options), and every checkpoint carries the key's
+SHA-256, its posture index, the posture's q and the shape of its activations. ``resume=True`` reuses a
+checkpoint only when all of those match this study and its arrays have the expected shapes, dtypes,
+finite values and known statuses; any other checkpoint is named in a :class:`CheckpointWarning` and
+recomputed. Temporary files a killed run left behind are removed when the next run starts.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError
-from shoulder_pin.fileio import atomic_target
+from shoulder_pin.errors import ShoulderPinError, ShoulderPinWarning
+from shoulder_pin.fileio import atomic_target, remove_stale_temporaries, write_text_atomic
 from shoulder_pin.model import Model
-from shoulder_pin.olo import OrientationSweep, load_directions, load_frame, sweep_many
+from shoulder_pin.olo import OrientationSweep, load_directions, load_frame, orientations, sweep_many
 from shoulder_pin.parallel import model_pool, worker_model
 from shoulder_pin.posture import Posture, posture_from_q
 
-__all__ = ["StudyError", "StudyResult", "run_olo_study"]
+__all__ = ["CheckpointWarning", "StudyError", "StudyResult", "run_olo_study"]
+
+#: statuses a sweep point can have (shoulder_pin.solvers' QP statuses)
+_STATUSES = frozenset({"optimal", "infeasible", "unbounded", "max_iter", "error"})
+#: |q - stored q| allowed (the study key rounds q to 12 decimals)
+_Q_TOL = 1e-11
 
 
 class StudyError(ShoulderPinError):
-    """A checkpoint folder belongs to another study, or a checkpoint is unreadable."""
+    """A checkpoint folder belongs to another study, or its ``study.json`` is corrupt."""
+
+
+class CheckpointWarning(ShoulderPinWarning):
+    """A checkpoint does not belong to this study or posture, or is damaged: it is recomputed."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +53,7 @@ class StudyResult:
     masses: tuple[float, ...]
     sweeps: tuple[tuple[OrientationSweep, ...], ...]  # [posture][mass]
     resumed: int  # postures read from checkpoints
+    rejected: tuple[tuple[str, str], ...] = field(default=())  # (checkpoint path, why) recomputed on resume
 
 
 def _key(postures: Sequence[Posture], masses: Sequence[float], step_deg: float, options: dict[str, Any]) -> str:
@@ -51,6 +66,63 @@ def _key(postures: Sequence[Posture], masses: Sequence[float], step_deg: float, 
 def _save_atomic(path: Path, **arrays: np.ndarray) -> None:
     with atomic_target(path, suffix=".npz") as tmp:
         np.savez(tmp, **arrays)
+
+
+def _check_study_file(key_file: Path, key: str) -> None:
+    """On resume: refuse a corrupt ``study.json`` and one of another study."""
+    try:
+        text = key_file.read_text(encoding="utf-8")
+        stored = json.loads(text)
+        if not isinstance(stored, dict) or not {"masses", "step_deg", "options", "q"} <= stored.keys():
+            raise ValueError("not a study key")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise StudyError(f"{key_file} is corrupt ({type(exc).__name__}: {exc}), so its checkpoints cannot be "
+                         f"checked against this study; delete {key_file.parent} to start over, or drop "
+                         f"--resume to recompute every posture") from None
+    if text != key:
+        raise StudyError(f"{key_file.parent} holds checkpoints of another study (other postures, masses, step or "
+                         f"options); use another --out folder or drop --resume")
+
+
+def _read_checkpoint(path: Path, index: int, q: np.ndarray, study_hash: str, phi: np.ndarray,
+                     shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray] | str:
+    """``(activations, status)`` of a checkpoint that belongs to posture ``index`` of this study, or why not."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = sorted({"study_sha256", "index", "q", "shape", "activations", "phi_deg", "status"} - set(z.files))
+            if missing:
+                return f"it lacks {', '.join(missing)} (written by another version or program)"
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - a truncated or foreign file: any reader error means unreadable
+        return f"it is unreadable ({type(exc).__name__}: {exc})"
+    h, i, qs, sh = arrays["study_sha256"], arrays["index"], arrays["q"], arrays["shape"]
+    if h.shape != () or h.dtype.kind != "U" or str(h) != study_hash:
+        return "it belongs to another study (its study hash differs)"
+    if i.shape != () or i.dtype.kind not in "iu":
+        return f"its posture index is malformed ({i.dtype}, shape {i.shape})"
+    if int(i) != index:
+        return f"it holds posture {int(i)}, not posture {index} (copied or renamed?)"
+    if qs.dtype != np.float64 or qs.shape != q.shape or not np.all(np.abs(qs - q) <= _Q_TOL):
+        return f"its posture q differs from posture {index}'s"
+    if sh.dtype.kind not in "iu" or tuple(sh.tolist()) != shape:
+        return f"it records shape {tuple(np.atleast_1d(sh).tolist())}, this study needs {shape}"
+    a, p, s = arrays["activations"], arrays["phi_deg"], arrays["status"]
+    if a.dtype != np.float64 or a.shape != shape:
+        return f"its activations are {a.dtype} of shape {a.shape}, expected float64 of shape {shape}"
+    if p.dtype != np.float64 or not np.array_equal(p, phi):
+        return "its orientations differ from this study's"
+    if s.dtype.kind != "U" or s.shape != shape[:2]:
+        return f"its status array is {s.dtype} of shape {s.shape}, expected strings of shape {shape[:2]}"
+    unknown = sorted(set(s.ravel().tolist()) - _STATUSES)
+    if unknown:
+        return f"its status array holds unknown statuses {unknown[:3]}"
+    optimal = s == "optimal"
+    if not np.all(np.isfinite(a[optimal])):
+        return "its activations hold NaN or infinite values at solved orientations"
+    finite = a[np.isfinite(a)]
+    if finite.size and (finite.min() < 0.0 or finite.max() > 1.0):
+        return "its activations leave [0, 1]"
+    return a, s
 
 
 def _sweep_task(args: tuple[np.ndarray, list[float], float, dict[str, Any]]) -> tuple[np.ndarray, list[list[str]]]:
@@ -66,32 +138,53 @@ def run_olo_study(model: Model, postures: Sequence[Posture], masses: Sequence[fl
     """Orientation sweeps of every posture and magnitude, checkpointed into ``out_dir`` when given.
 
     ``workers > 1`` computes postures in worker processes (same results); finished postures are
-    checkpointed by this process as they arrive, in order.
+    checkpointed by this process as they arrive, in order. With ``resume=True`` a checkpoint that fails
+    any check is named in a :class:`CheckpointWarning` and recomputed; a corrupt ``study.json`` or one of
+    another study raises :class:`StudyError`.
     """
     key = _key(postures, masses, step_deg, options)
+    study_hash = hashlib.sha256(key.encode("utf-8")).hexdigest()
+    phi = orientations(step_deg, options.get("phi_deg"))
+    shape = (len(masses), len(phi), model.n_muscles)
     ckpt = Path(out_dir) / "checkpoints" if out_dir is not None else None
+    loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    rejected: list[tuple[str, str]] = []
     if ckpt is not None:
         ckpt.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(ckpt, r"posture_\d{4,}", ".npz")  # left by a killed run
+        remove_stale_temporaries(ckpt, "study", ".json")
         key_file = ckpt / "study.json"
-        if key_file.exists() and resume and key_file.read_text() != key:
-            raise StudyError(f"{ckpt} holds checkpoints of another study (other postures, masses, step or "
-                             f"options); use another --out folder or drop --resume")
+        if resume and key_file.exists():
+            _check_study_file(key_file, key)
         if not resume:
             for old in ckpt.glob("posture_*.npz"):
                 old.unlink()
-        key_file.write_text(key)
+        write_text_atomic(key_file, key)
+        if resume:
+            for i, posture in enumerate(postures):
+                path = ckpt / f"posture_{i:04d}.npz"
+                if not path.exists():
+                    continue
+                got = _read_checkpoint(path, i, np.asarray(posture.q, dtype=float), study_hash, phi, shape)
+                if isinstance(got, str):
+                    rejected.append((str(path), got))
+                    warnings.warn(CheckpointWarning(f"checkpoint {path} is not used: {got}; recomputing "
+                                                    f"posture {i}"), stacklevel=2)
+                else:
+                    loaded[i] = got
     pool = model_pool(model, workers) if workers > 1 else None
-    pending: dict[int, Any] = {}
-    if pool is not None:
-        for i, posture in enumerate(postures):
-            done = ckpt is not None and resume and (ckpt / f"posture_{i:04d}.npz").exists()
-            if not done:
-                pending[i] = pool.submit(_sweep_task, (posture.q, [float(m) for m in masses], step_deg, dict(options)))
     try:
-        return _collect(model, postures, masses, step_deg, options, ckpt, resume, pending, progress)
-    finally:
+        pending: dict[int, Any] = {}
         if pool is not None:
-            pool.shutdown(cancel_futures=True)
+            for i, posture in enumerate(postures):
+                if i not in loaded:
+                    pending[i] = pool.submit(_sweep_task, (posture.q, [float(m) for m in masses], step_deg,
+                                                           dict(options)))
+        return _collect(model, postures, masses, step_deg, options, ckpt, study_hash, phi, shape, loaded, pending,
+                        progress, tuple(rejected))
+    finally:  # an exception or Ctrl-C here: drop the queued postures, wait only for the running ones
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _sweeps(model: Model, posture: Posture, phi: np.ndarray, activations: np.ndarray, status: Any,
@@ -104,31 +197,29 @@ def _sweeps(model: Model, posture: Posture, phi: np.ndarray, activations: np.nda
 
 
 def _collect(model: Model, postures: Sequence[Posture], masses: Sequence[float], step_deg: float,
-             options: dict[str, Any], ckpt: Path | None, resume: bool, pending: dict[int, Any],
-             progress: Callable[[int], None] | None) -> StudyResult:
-    all_sweeps, acts, resumed = [], [], 0
-    phi = np.arange(0.0, 360.0, step_deg)
+             options: dict[str, Any], ckpt: Path | None, study_hash: str, phi: np.ndarray,
+             shape: tuple[int, int, int],
+             loaded: dict[int, tuple[np.ndarray, np.ndarray]], pending: dict[int, Any],
+             progress: Callable[[int], None] | None, rejected: tuple[tuple[str, str], ...]) -> StudyResult:
+    all_sweeps, acts = [], []
     for i, posture in enumerate(postures):
-        path = ckpt / f"posture_{i:04d}.npz" if ckpt is not None else None
-        if path is not None and resume and path.exists() and i not in pending:
-            try:
-                with np.load(path, allow_pickle=False) as z:
-                    sweeps = _sweeps(model, posture, z["phi_deg"], z["activations"], z["status"], masses)
-            except Exception as exc:  # a damaged file: say which, the user deletes it to recompute
-                raise StudyError(f"checkpoint {path} is unreadable ({exc}); delete it to recompute") from None
-            resumed += 1
+        if i in loaded:
+            a, status = loaded[i]
+            sweeps = _sweeps(model, posture, phi, a, status, masses)
         else:
             if i in pending:
                 a, status = pending[i].result()
                 sweeps = _sweeps(model, posture, phi, a, status, masses)
             else:
                 sweeps = tuple(sweep_many(model, posture, masses, step_deg=step_deg, **options))
-            if path is not None:
-                _save_atomic(path, activations=np.array([s.activations for s in sweeps]),
-                             phi_deg=sweeps[0].phi_deg, status=np.array([list(s.status) for s in sweeps]))
+            if ckpt is not None:
+                _save_atomic(ckpt / f"posture_{i:04d}.npz", activations=np.array([s.activations for s in sweeps]),
+                             phi_deg=sweeps[0].phi_deg, status=np.array([list(s.status) for s in sweeps]),
+                             study_sha256=np.array(study_hash), index=np.array(i, dtype=np.int64),
+                             q=np.asarray(posture.q, dtype=np.float64), shape=np.array(shape, dtype=np.int64))
         all_sweeps.append(sweeps)
         acts.append([s.activations for s in sweeps])
         if progress is not None:
             progress(i + 1)
     return StudyResult(np.array(acts), all_sweeps[0][0].phi_deg, tuple(float(m) for m in masses),
-                       tuple(all_sweeps), resumed)
+                       tuple(all_sweeps), len(loaded), rejected)
