@@ -1,14 +1,17 @@
 """The ``shoulder-pin`` command line: argument parsing and printing only, no mechanics.
 
-Exit status: 0 success, 1 bad input (message on stderr), 2 an infeasible pose or load.
+Exit status: 0 success, 1 bad input (message on stderr), 2 an infeasible pose or load, 130 interrupted
+(Ctrl-C: one line on stderr, no traceback).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
+import warnings
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -468,17 +471,45 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupted(args: argparse.Namespace) -> str:
+    """The one line printed when Ctrl-C stops a command: what is kept and how to go on."""
+    if args.command == "olo":
+        return (f"shoulder-pin olo: interrupted: finished postures are saved in {args.out}/checkpoints; "
+                "rerun with --resume")
+    return f"shoulder-pin {args.command}: interrupted"
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None, *, command: str, fallback: Callable[..., None]) -> None:
+    """shoulder_pin's own warnings as one line on stderr (``shoulder-pin CMD: warning: …``); others as usual."""
+    from shoulder_pin.errors import ShoulderPinWarning
+
+    if issubclass(category, ShoulderPinWarning):
+        print(f"shoulder-pin {command}: warning: {message}", file=sys.stderr if file is None else file)
+    else:
+        fallback(message, category, filename, lineno, file, line)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``shoulder-pin`` console script."""
+    """Entry point of the ``shoulder-pin`` console script.
+
+    Exit status 0 success, 1 bad input, 2 infeasible; 130 when interrupted (Ctrl-C / SIGINT), with one
+    line on stderr and no traceback.
+    """
     args = _parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except ShoulderPinError as exc:
-        print(f"shoulder-pin {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except BrokenPipeError:  # e.g. `shoulder-pin solve ... | head`: stop quietly
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+    with warnings.catch_warnings():
+        warnings.showwarning = functools.partial(_show_warning, command=args.command, fallback=warnings.showwarning)
+        try:
+            return int(args.func(args))
+        except ShoulderPinError as exc:
+            print(f"shoulder-pin {args.command}: error: {exc}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print(_interrupted(args), file=sys.stderr)
+            return 130
+        except BrokenPipeError:  # e.g. `shoulder-pin solve ... | head`: stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
