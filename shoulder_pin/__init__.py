@@ -17,22 +17,20 @@ from shoulder_pin.errors import (
     UnknownNameError,
     WrappingError,
 )
-from shoulder_pin.io.opensim import import_osim
-from shoulder_pin.posture import (
-    Posture,
-    isb_angles,
-    posture_from_isb,
-    posture_from_q,
-    posture_from_rotations,
-)
-from shoulder_pin.rhythm import rhythm_posture
-from shoulder_pin.shoulder import ShoulderModel, load_model
 
+#: the version, in this one place (pyproject.toml reads it from here)
 __version__ = "0.1.0"
 
-#: the mechanics and study API, importable as ``shoulder_pin.<name>``; loaded on first use (PEP 562) so
-#: that ``import shoulder_pin`` stays light and low stages never import high ones
+#: the public API, importable as ``shoulder_pin.<name>``; each module is loaded on first use (PEP 562), so
+#: ``import shoulder_pin`` loads only the exception types: Pinocchio, numba, scipy and the OpenSim reader
+#: load when a name that needs them is first used
 _LAZY = {
+    "import_osim": "io.opensim",
+    "Posture": "posture", "isb_angles": "posture", "posture_from_isb": "posture", "posture_from_q": "posture",
+    "posture_from_rotations": "posture",
+    "rhythm_posture": "rhythm",
+    "ShoulderModel": "shoulder", "load_model": "shoulder",
+    "ShoulderData": "data",
     "HandLoad": "loads", "PointForce": "loads", "Wrench": "loads",
     "StaticsOptions": "statics", "StaticSolution": "statics", "build_problem": "statics",
     "solve_problem": "statics", "solve": "statics",
@@ -67,6 +65,7 @@ __all__ = [
     "PostureError",
     "RealtimeResult",
     "RealtimeSolver",
+    "ShoulderData",
     "ShoulderModel",
     "ShoulderPinError",
     "SolverError",
