@@ -22,12 +22,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import defusedxml.ElementTree as SafeET
 import numpy as np
 import pinocchio as pin
 
 from shoulder_pin.errors import ModelFileError, UnknownNameError
 from shoulder_pin.io.model_file import load_model_file
+from shoulder_pin.io.urdf_check import load_urdf_checked
+from shoulder_pin.io.xml_safe import parse_model_xml
 
 __all__ = [
     "BALL_JOINTS",
@@ -199,7 +200,7 @@ def _spherical_from_revolute(rev: pin.Model) -> tuple[pin.Model, dict[int, int]]
 
 def _urdf_link_inertials(path: Path) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Mass [kg] and centre of mass [m, body frame] of each body link, from its ``<inertial>`` block."""
-    root = SafeET.fromstring(path.read_bytes())
+    root = parse_model_xml(path.read_bytes(), path, "URDF")
     masses, coms = {}, {}
     for link in root.iter("link"):
         name = link.get("name")
@@ -232,10 +233,7 @@ class Model:
         if not (np.isfinite(body_mass) and body_mass > 0):
             raise ModelFileError(f"body_mass must be a positive number of kg, got {body_mass!r}")
         self.body_mass = float(body_mass)
-        try:
-            self.pin_revolute = pin.buildModelFromUrdf(str(self.urdf_path))
-        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on malformed URDF
-            raise ModelFileError(f"{self.urdf_path}: Pinocchio cannot read this URDF ({exc})") from None
+        self.pin_revolute = load_urdf_checked(self.urdf_path)  # strict read first; then Pinocchio, compared
         missing = [b for b in BODIES if not self.pin_revolute.existFrame(b)]
         if missing:
             raise ModelFileError(f"{self.urdf_path}: links {missing} are missing; expected {list(BODIES)}")

@@ -2,8 +2,8 @@
 
 Only what shoulder_pin needs is read: bodies (mass, centre of mass, inertia), the joints' offset frames
 and coordinates, markers, the AC point constraint, wrap objects, and the muscles' path points, wrap
-assignments and Hill parameters. The XML is parsed with :mod:`defusedxml` (no entity expansion, no
-external entities). Units are the file's (the reference model uses metres, newtons, radians).
+assignments and Hill parameters. The XML is parsed with :mod:`defusedxml` and any DOCTYPE is refused (no entity
+expansion, no external entities). Units are the file's (the reference model uses metres, newtons, radians).
 """
 
 from __future__ import annotations
@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element
 
-import defusedxml.ElementTree as SafeET
-
 from shoulder_pin.errors import ModelFileError
+from shoulder_pin.io.xml_safe import parse_model_xml
 
 __all__ = ["OsimData", "read_osim"]
 
@@ -243,10 +242,7 @@ def read_osim(path: str | Path) -> OsimData:
     if not path.is_file():
         raise ModelFileError(f"OpenSim model file not found: {path}")
     raw = path.read_bytes()
-    try:
-        root = SafeET.fromstring(raw)
-    except Exception as exc:  # defusedxml raises ParseError or its own EntitiesForbidden etc.
-        raise ModelFileError(f"{path}: not a readable OpenSim XML file ({exc})") from exc
+    root = parse_model_xml(raw, path, "OpenSim XML")  # no DOCTYPE/entities; ModelFileError if not XML
     model = root.find("Model")
     if model is None:
         raise ModelFileError(f"{path}: no <Model> element (is this an .osim file?)")
