@@ -4,10 +4,16 @@ It holds, in SI units (m, N, rad) and in body frames, everything about the model
 say: joint centres, the scapulothoracic ellipsoid, wrap obstacles, muscles (path points, moving
 points as splines, wraps in order, Hill parameters) and the Garner & Pandy alias table. The schema is
 checked on every load, so a malformed file fails with a message naming the offending entry.
+
+The file is read with a loader that refuses YAML anchors and aliases (``&a`` / ``*a``): the generated
+files never use them, and a few hundred bytes of nested aliases ("billion laughs") would otherwise
+expand into billions of entries when validated. Every number must be finite (YAML's ``.inf`` and
+``.nan`` are floats, which the schema alone would accept).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +22,7 @@ import yaml
 
 from shoulder_pin.errors import ModelFileError
 
-__all__ = ["FORMAT", "SCHEMA", "dump_model_file", "load_model_file", "validate_model_data"]
+__all__ = ["FORMAT", "SCHEMA", "check_finite_numbers", "dump_model_file", "load_model_file", "validate_model_data"]
 
 FORMAT = "shoulder_pin.model/1"
 
@@ -154,7 +160,8 @@ SCHEMA: dict[str, Any] = {
             "required": ["centre", "radii", "rotation", "landmarks"],
             "properties": {
                 "centre": _VEC3,
-                "radii": _VEC3,
+                "radii": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 3,
+                          "maxItems": 3},
                 "rotation": _MAT3,
                 "rotation_xyz_body": _VEC3,
                 "landmarks": {"type": "array", "items": {"type": "string"}, "minItems": 1},
@@ -172,12 +179,59 @@ SCHEMA: dict[str, Any] = {
 }
 
 
+class _NoAliasLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses anchors and aliases while composing, before any object is built."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            kind, sign = ("alias", "*") if isinstance(event, yaml.AliasEvent) else ("anchor", "&")
+            mark = event.start_mark
+            raise ModelFileError(f"{mark.name}, line {mark.line + 1}: YAML {kind} '{sign}{event.anchor}' is not "
+                                 "allowed in model files (anchors and aliases can expand without bound); "
+                                 "write the value out")
+        return super().compose_node(parent, index)
+
+
+def _entry(path: tuple[Any, ...]) -> str:
+    """``("muscles", 3, "optimal_fiber_length")`` → ``muscles[3].optimal_fiber_length``."""
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "(top level)"
+
+
+def check_finite_numbers(data: Any, where: str = "model file") -> None:
+    """Refuse any number in ``data`` (nested dicts and lists) that is not finite or too large for a float.
+
+    Raises:
+        ModelFileError: naming the entry, e.g. ``muscles[3].optimal_fiber_length = inf``.
+    """
+    stack: list[tuple[tuple[Any, ...], Any]] = [((), data)]
+    while stack:  # iterative: a deeply nested file cannot exhaust the recursion limit
+        path, value = stack.pop()
+        if isinstance(value, dict):
+            stack.extend(((*path, k), v) for k, v in reversed(list(value.items())))
+        elif isinstance(value, (list, tuple)):
+            stack.extend(((*path, i), v) for i, v in reversed(list(enumerate(value))))
+        elif isinstance(value, bool):
+            continue
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise ModelFileError(f"{where}: {_entry(path)} = {value}: must be a finite number")
+        elif isinstance(value, int) and abs(value) > 2**1023:
+            raise ModelFileError(f"{where}: {_entry(path)} is an integer of {value.bit_length()} bits: too large "
+                                 "for a float; expected a finite number")
+
+
 def validate_model_data(data: Any, where: str = "model file") -> dict[str, Any]:
     """Check ``data`` against :data:`SCHEMA` and the cross-references the schema cannot express.
+
+    Every number must be finite (:func:`check_finite_numbers`), before the schema is checked.
 
     Raises:
         ModelFileError: naming the first offending entry and what is valid.
     """
+    check_finite_numbers(data, where)
     try:
         jsonschema.validate(data, SCHEMA)
     except jsonschema.ValidationError as exc:
@@ -200,14 +254,36 @@ def validate_model_data(data: Any, where: str = "model file") -> dict[str, Any]:
 
 
 def load_model_file(path: str | Path) -> dict[str, Any]:
-    """Read and validate a muscle-and-obstacle YAML file (``yaml.safe_load``: no code execution)."""
+    """Read and validate a muscle-and-obstacle YAML file.
+
+    The loader is ``yaml.SafeLoader`` (no code execution, no Python tags) that also refuses anchors and
+    aliases, so nothing in the file can expand while it is read or validated.
+
+    Raises:
+        ModelFileError: the file is missing or unreadable, is not UTF-8 YAML, uses an anchor or alias, has
+            a non-finite number, or does not follow the schema; the message names the file and entry.
+    """
     path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"muscle-and-obstacle file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise ModelFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    loader = _NoAliasLoader(text)
+    loader.name = str(path)
+    try:
+        data = loader.get_single_data()
     except yaml.YAMLError as exc:
         raise ModelFileError(f"{path}: not valid YAML ({exc})") from None
+    except RecursionError:
+        raise ModelFileError(f"{path}: nested too deeply to be a model file") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise ModelFileError(f"{path}: not a readable YAML value ({exc})") from None
+    finally:
+        loader.dispose()
     return validate_model_data(data, str(path))
 
 
