@@ -19,6 +19,7 @@ from typing import Union
 import numpy as np
 import pinocchio as pin
 
+from shoulder_pin._input import real_array, real_number
 from shoulder_pin.errors import ShoulderPinError, UnknownNameError
 from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.model import BODIES, Model
@@ -26,6 +27,7 @@ from shoulder_pin.posture import joint_frames
 
 __all__ = [
     "FRAMES",
+    "MAX_MOMENT_NM",
     "HandLoad",
     "Load",
     "LoadError",
@@ -42,14 +44,32 @@ class LoadError(ShoulderPinError, ValueError):
     """A load is malformed: non-finite, unknown point or frame."""
 
 
+#: Largest accepted bound on a load's moment about any joint [N·m]: beyond it the generalized forces
+#: (moments summed and rotated in double precision) could overflow to infinity or NaN.
+MAX_MOMENT_NM = 1e300
+#: Distance bound [m] from the thorax origin to every joint centre, used in that moment bound.
+_JOINT_REACH_M = 10.0
+
+
 def _vec3(value: object, what: str) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=float).reshape(3)
-    except (TypeError, ValueError):
-        raise LoadError(f"{what}: expected 3 numbers, got {value!r}") from None
+    v = real_array(value, what, "3 numbers", LoadError)
+    if v.size != 3:
+        raise LoadError(f"{what}: expected 3 numbers, got {value!r}")
+    v = v.reshape(3)
     if not np.all(np.isfinite(v)):
         raise LoadError(f"{what}: must be finite, got {v}")
     return v
+
+
+def _checked(load: object, body: int, point: np.ndarray, force: np.ndarray,
+             couple: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The applied force, refused when it or the generalized forces it makes would not be finite."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        bound = float(np.abs(force).sum() * (np.abs(point).sum() + _JOINT_REACH_M) + np.abs(couple).sum())
+    if not bound <= MAX_MOMENT_NM:  # also NaN
+        raise LoadError(f"{load!r}: its force {force} N (couple {couple} N·m) at {point} m is too large: the "
+                        f"generalized forces would not be finite; expected moments below {MAX_MOMENT_NM:g} N·m")
+    return body, point, force, couple
 
 
 @dataclass(frozen=True)
@@ -59,7 +79,8 @@ class HandLoad:
     mass_kg: float
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.mass_kg) and self.mass_kg >= 0):
+        mass = real_number(self.mass_kg, "HandLoad.mass_kg", "kg", LoadError)
+        if not mass >= 0:
             raise LoadError(f"HandLoad.mass_kg must be a finite mass ≥ 0 kg, got {self.mass_kg!r}")
 
 
@@ -108,7 +129,9 @@ def applied_forces(model: Model, data: pin.Data, loads: tuple[Load, ...] | list[
         if isinstance(load, HandLoad):
             b = BODIES.index("hand")
             hand_com = data.oMf[model.frame_ids["hand"]].act(np.asarray(model.body_coms["hand"]))
-            out.append((b, hand_com, load.mass_kg * np.asarray(model.gravity), np.zeros(3)))
+            with np.errstate(over="ignore"):
+                weight = float(load.mass_kg) * np.asarray(model.gravity)
+            out.append(_checked(load, b, hand_com, weight, np.zeros(3)))
         elif isinstance(load, PointForce):
             if isinstance(load.where, str):
                 body, local = model.landmark_location(load.where)
@@ -121,14 +144,15 @@ def applied_forces(model: Model, data: pin.Data, loads: tuple[Load, ...] | list[
                 local = _vec3(pt, "PointForce point")
             M = data.oMf[model.frame_ids[body]]
             f = _vec3(load.force, "PointForce.force")
-            out.append((BODIES.index(body), M.act(local), M.rotation @ f if load.frame == "local" else f, np.zeros(3)))
+            out.append(_checked(load, BODIES.index(body), M.act(local), M.rotation @ f if load.frame == "local" else f,
+                                np.zeros(3)))
         elif isinstance(load, Wrench):
             model.check_body(load.body)
             M = data.oMf[model.frame_ids[load.body]]
             f, c = _vec3(load.force, "Wrench.force"), _vec3(load.moment, "Wrench.moment")
             if load.frame == "local":
                 f, c = M.rotation @ f, M.rotation @ c
-            out.append((BODIES.index(load.body), M.act(_vec3(load.point, "Wrench.point")), f, c))
+            out.append(_checked(load, BODIES.index(load.body), M.act(_vec3(load.point, "Wrench.point")), f, c))
         else:
             raise LoadError(f"unknown load {load!r}; use HandLoad, PointForce or Wrench")
     return out
@@ -136,8 +160,16 @@ def applied_forces(model: Model, data: pin.Data, loads: tuple[Load, ...] | list[
 
 def generalized_force(model: Model, data: pin.Data, body: int, point: np.ndarray, force: np.ndarray,
                       couple: np.ndarray) -> np.ndarray:
-    """Generalized force (11,) of a force at ``point`` plus a couple (thorax frame) on ``body``."""
+    """Generalized force (11,) of a force at ``point`` plus a couple (thorax frame) on ``body``.
+
+    Raises:
+        LoadError: the generalized force is not finite (a force or couple too large, or not finite).
+    """
     tau = np.zeros(model.nv)
     add_generalized_force(*joint_frames(model, data), int(body), np.asarray(point, float), np.asarray(force, float),
                           np.asarray(couple, float), tau)
+    if not np.all(np.isfinite(tau)):
+        raise LoadError(f"the generalized forces of a force {np.asarray(force)} N (couple {np.asarray(couple)} N·m) "
+                        f"at {np.asarray(point)} m on {BODIES[int(body)]} are not finite; expected a finite load whose "
+                        f"moments stay below {MAX_MOMENT_NM:g} N·m")
     return tau

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from shoulder_pin._input import real_array, real_number
 from shoulder_pin.errors import PostureError, UnknownNameError
 from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
 from shoulder_pin.rotations import as_rotation_matrix, euler_from_matrix, matrix_from_euler, quaternion_from_matrix
@@ -108,12 +109,7 @@ class Posture:
 
 
 def _check_angle(value: Any, name: str, model: Model | None) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise PostureError(f"{name}: expected a number [rad], got {value!r}") from None
-    if not np.isfinite(v):
-        raise PostureError(f"{name}: must be finite, got {v}")
+    v = real_number(value, name, "rad")
     if model is not None and name in model.coordinates:
         lo, hi = model.coordinates[name]["range"]
         if not lo - 1e-9 <= v <= hi + 1e-9:
@@ -153,7 +149,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 def posture_from_q(q: Any, model: Model | None = None) -> Posture:
     """Posture from a spherical-model configuration (14,) (quaternions (x, y, z, w), elbow, forearm)."""
-    arr = np.asarray(q, dtype=float)
+    arr = real_array(q, "q", "14 numbers (3 quaternions x,y,z,w + elbow + forearm)")
     if arr.shape != (14,):
         raise PostureError(f"q: expected 14 numbers (3 quaternions x,y,z,w + elbow + forearm), got shape {arr.shape}")
     return posture_from_rotations(arr[0:4], arr[4:8], arr[8:12], arr[12], arr[13], model=model)
@@ -161,7 +157,7 @@ def posture_from_q(q: Any, model: Model | None = None) -> Posture:
 
 def posture_from_revolute(q: Any, model: Model | None = None) -> Posture:
     """Posture from the URDF revolute configuration (11,) [rad]."""
-    arr = np.asarray(q, dtype=float)
+    arr = real_array(q, "revolute q", "11 finite angles [rad]")
     if arr.shape != (11,) or not np.all(np.isfinite(arr)):
         raise PostureError(f"revolute q: expected 11 finite angles [rad], got {arr!r}")
     rots = [matrix_from_euler(_URDF_SEQUENCES[j], arr[3 * i: 3 * i + 3]) for i, j in enumerate(BALL_JOINTS)]
@@ -282,6 +278,9 @@ def posture_from_isb(model: Model, clavicle: Any, scapula: Any, humerus: Any, el
 
     Elbow and forearm angles are in the same unit as the ISB angles (degrees by default).
     """
+    unit = "deg" if degrees else "rad"
+    elbow_flexion = real_number(elbow_flexion, "elbow_flexion", unit)
+    pro_sup = None if pro_sup is None else real_number(pro_sup, "pro_sup", unit)
     axes = anatomical_axes(model)
     conv = np.deg2rad if degrees else (lambda x: x)
     R_t = axes["thorax"]

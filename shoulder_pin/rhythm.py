@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shoulder_pin._input import real_number
 from shoulder_pin.errors import PostureError
 from shoulder_pin.model import Model
 from shoulder_pin.posture import Posture, anatomical_axes, posture_from_rotations
@@ -33,8 +34,9 @@ from shoulder_pin.rotations import matrix_from_euler
 
 __all__ = [
     "CLAVICLE_REST_DEG",
-    "RhythmResult",
+    "MAX_ANGLE_DEG",
     "SCAPULA_REST_DEG",
+    "RhythmResult",
     "contact_ellipsoid_scales",
     "landmark_ellipsoid_residuals",
     "regression_angles",
@@ -127,6 +129,23 @@ def landmark_ellipsoid_residuals(model: Model, posture: Posture) -> np.ndarray:
     return dist * (1.0 - contact_ellipsoid_scales(model) / s)
 
 
+#: Largest |plane| or |axial| [deg] accepted: beyond it a double cannot hold the angle to 1e-10°.
+MAX_ANGLE_DEG = 1e6
+
+
+def _direction_deg(value: object, name: str) -> float:
+    """A direction angle [deg] reduced to (−180, 180]; values in [−180, 180] are returned unchanged."""
+    v = real_number(value, name, "deg")
+    if -180.0 <= v <= 180.0:
+        return v
+    if abs(v) > MAX_ANGLE_DEG:
+        raise PostureError(f"{name} = {v:g}° is too large to be an angle precisely; expected |{name}| ≤ "
+                           f"{MAX_ANGLE_DEG:g}° (it is taken modulo 360°)")
+    r = float(np.fmod(v, 360.0))  # exact
+    r = r - 360.0 if r > 180.0 else (r + 360.0 if r <= -180.0 else r)
+    return r + 0.0  # no −0.0
+
+
 def rhythm_posture(model: Model, elevation: float, plane: float = 0.0, axial: float = 0.0, *,
                    elbow_flexion: float = 0.0, max_iter: int = 30) -> RhythmResult:
     """Posture of the shoulder for humerothoracic angles [deg], girdle from the closed rhythm.
@@ -137,12 +156,18 @@ def rhythm_posture(model: Model, elevation: float, plane: float = 0.0, axial: fl
         axial: humerus axial rotation [deg], the third angle of the Y–Z–Y sequence.
         elbow_flexion: [deg].
 
+    ``plane`` and ``axial`` are directions, reduced modulo 360° to (−180, 180] (values in [−180, 180] are
+    used as given); ``elevation`` and ``elbow_flexion`` have ranges and are not reduced.
+
     Raises:
-        PostureError: non-finite angles, or the closure does not converge.
+        PostureError: an angle is not a finite real number, ``plane`` or ``axial`` is beyond ±1e6° (too
+            large to be an angle precisely), elevation is outside [−10, 180]°, or the closure does not
+            converge.
     """
-    vals = np.array([elevation, plane, axial, elbow_flexion], dtype=float)
-    if not np.all(np.isfinite(vals)):
-        raise PostureError(f"rhythm angles must be finite, got elevation={elevation}, plane={plane}, axial={axial}")
+    elevation = real_number(elevation, "elevation", "deg")
+    plane = _direction_deg(plane, "plane")
+    axial = _direction_deg(axial, "axial")
+    elbow_flexion = real_number(elbow_flexion, "elbow_flexion", "deg")
     if not -10.0 <= elevation <= 180.0:
         raise PostureError(f"elevation = {elevation}° is outside the rhythm's range [-10, 180]°")
     clav0, scap0 = regression_angles(plane, elevation)
@@ -161,7 +186,11 @@ def rhythm_posture(model: Model, elevation: float, plane: float = 0.0, axial: fl
         J = np.column_stack([(constraint(z + step * e) - constraint(z - step * e)) / (2 * step) for e in np.eye(6)])
         # minimum-norm correction of z_prior subject to the linearised constraints g + J (z_new - z) = 0
         rhs = g + J @ (z_prior - z)
-        z = z_prior - J.T @ np.linalg.solve(J @ J.T, rhs)
+        try:
+            z = z_prior - J.T @ np.linalg.solve(J @ J.T, rhs)
+        except np.linalg.LinAlgError:
+            raise PostureError(f"rhythm closure failed at elevation {elevation}°, plane {plane}°: the landmark "
+                               "constraints are degenerate there") from None
         R_c, R_s, o_s = _chain(model, z[:3], z[3:])
         pts = _landmarks_in_thorax(model, R_s, o_s)
         s = _ellipsoid_scale(model, pts)

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
+from shoulder_pin._input import real_array
 from shoulder_pin.errors import PostureError
 
 __all__ = ["as_rotation_matrix", "check_rotation", "euler_from_matrix", "matrix_from_euler", "quaternion_from_matrix"]
@@ -28,10 +29,7 @@ def check_rotation(R: object, what: str = "rotation") -> np.ndarray:
     Raises:
         PostureError: not 3×3, not finite, not orthonormal within 1e-6, or a reflection.
     """
-    try:
-        M = np.asarray(R, dtype=float)
-    except (TypeError, ValueError):
-        raise PostureError(f"{what}: expected a 3×3 rotation matrix, got {type(R).__name__}") from None
+    M = real_array(R, what, "a 3×3 rotation matrix")
     if M.shape != (3, 3):
         raise PostureError(f"{what}: expected a 3×3 rotation matrix, got shape {M.shape}")
     if not np.all(np.isfinite(M)):
@@ -50,7 +48,14 @@ def as_rotation_matrix(value: object, what: str = "rotation", *, scalar_first: b
     A quaternion is ``(x, y, z, w)`` (``scalar_first=False``) or ``(w, x, y, z)``; its norm must be 1
     within 1e-6 (IMU output is), and it is then normalised exactly.
     """
-    arr = np.asarray(value, dtype=float) if not isinstance(value, Rotation) else value.as_matrix()
+    if isinstance(value, Rotation):
+        arr = value.as_matrix()
+        if arr.shape != (3, 3):
+            raise PostureError(f"{what}: expected one rotation, got a scipy Rotation holding {len(value)} rotations")
+    else:
+        arr = real_array(value, what, "a 3×3 rotation matrix or a unit quaternion (4,)")
+    if arr.shape not in ((4,), (3, 3)):
+        raise PostureError(f"{what}: expected a 3×3 rotation matrix or a unit quaternion (4,), got shape {arr.shape}")
     if arr.shape == (4,):
         if not np.all(np.isfinite(arr)):
             raise PostureError(f"{what}: quaternion contains NaN or infinity")
@@ -66,7 +71,7 @@ def as_rotation_matrix(value: object, what: str = "rotation", *, scalar_first: b
 
 def matrix_from_euler(sequence: str, angles: object, *, degrees: bool = False) -> np.ndarray:
     """Rotation matrix of an intrinsic Euler ``sequence`` (e.g. ``"YXZ"``, ``"YXY"``)."""
-    a = np.asarray(angles, dtype=float)
+    a = real_array(angles, f"Euler angles for {sequence}", "3 finite numbers")
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise PostureError(f"Euler angles for {sequence}: expected 3 finite numbers, got {angles!r}")
     return Rotation.from_euler(sequence.upper(), a, degrees=degrees).as_matrix()
