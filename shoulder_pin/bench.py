@@ -162,7 +162,10 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     rt = RealtimeSolver(model)
     stages["end_to_end"] = percentiles_us(_time(lambda q: rt.solve(q, loads), qs))
     active_share = rt.n_active_set_ticks / max(1, rt.result.tick - 1)
-    # --- the plain solve() path (a MusclePaths object, build_problem, a cold ProxSuite solve)
+    # --- the public entry points on the same postures, against the tick (issue 13's ratios)
+    say("public API against the tick")
+    api = _public_api_us(model, postures, qs, loads)
+    # --- the solve() path's pieces (a MusclePaths object, build_problem)
     say("solve() stages")
     stages["solve_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p), postures))
     paths = [compute_paths(model, p) for p in postures]
@@ -226,4 +229,71 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
         "olo_study_s": float(study_s),
         "olo_study_measured": bool(study),
         "olo_study_workers": workers,
+        **api,
+    }
+
+
+def _public_api_us(model: Model, postures: list, qs: list[np.ndarray], loads: list) -> dict[str, Any]:
+    """The public entry points timed on the same postures in one run, with their ratios to a tick:
+
+    * ``solve_us``: :func:`~shoulder_pin.statics.solve` with its full outputs (reactions, GH angle,
+      residual), from a Posture whose configuration is computed once (as a caller holding it would);
+    * ``trajectory_us_per_pose``: :func:`~shoulder_pin.trajectory.solve_trajectory` over all postures,
+      per pose (p50 of 3 runs);
+    * ``model_api_us``: ``model.muscle_lengths``, ``model.moment_arms`` and ``model.muscle_capacity`` of
+      one posture, the three calls together;
+    * ``tick_us``: :meth:`RealtimeSolver.solve` with a (14,) ``q`` on the same postures;
+    * ``ratios``: solve / tick on the p50s (timed interleaved, posture by posture), trajectory per pose /
+      tick per pose (each trajectory run next to a pass of ticks over the same postures).
+    """
+    from shoulder_pin.trajectory import solve_trajectory
+
+    for p in postures:
+        _ = p.q  # the configuration is a Posture's cached conversion: computed once, outside the timings
+    rt = RealtimeSolver(model)
+    data = model.create_data()
+    for p, q in zip(postures[:20], qs[:20]):
+        rt.solve(q, loads)
+        solve(model, p, loads, data=data)
+
+    def model_api(p: Any) -> None:
+        model.muscle_lengths(p)
+        model.moment_arms(p)
+        model.muscle_capacity(p)
+
+    # interleaved per posture, so that the machine's drift hits all three alike
+    clock = time.perf_counter
+    tick_s, solve_s, api_s = [], [], []
+    for p, q in zip(postures, qs):
+        t0 = clock()
+        rt.solve(q, loads)
+        t1 = clock()
+        solve(model, p, loads, data=data)
+        t2 = clock()
+        model_api(p)
+        t3 = clock()
+        tick_s.append(t1 - t0)
+        solve_s.append(t2 - t1)
+        api_s.append(t3 - t2)
+    tick, solve_t, api = percentiles_us(tick_s), percentiles_us(solve_s), percentiles_us(api_s)
+    # trajectory runs alternate with passes of ticks over the same postures
+    runs, tick_runs = [], []
+    for _ in range(3):
+        t0 = clock()
+        for q in qs:
+            rt.solve(q, loads)
+        t1 = clock()
+        solve_trajectory(model, postures, loads)
+        t2 = clock()
+        tick_runs.append((t1 - t0) / len(qs) * 1e6)
+        runs.append((t2 - t1) / len(postures) * 1e6)
+    trajectory_us = {"p50": float(np.median(runs)), "runs": [float(r) for r in runs]}
+    trajectory_ratio = float(np.median(np.array(runs) / np.array(tick_runs)))
+    return {
+        "tick_us": {"p50": tick["p50_us"], "p99": tick["p99_us"]},
+        "solve_us": {"p50": solve_t["p50_us"], "p99": solve_t["p99_us"]},
+        "trajectory_us_per_pose": trajectory_us,
+        "model_api_us": {"p50": api["p50_us"], "p99": api["p99_us"]},
+        "ratios": {"solve_to_tick": solve_t["p50_us"] / tick["p50_us"],
+                   "trajectory_pose_to_tick": trajectory_ratio},
     }

@@ -59,9 +59,9 @@ class ShoulderData:
     def check(self, model: Model) -> ShoulderData:
         """``self`` if it belongs to ``model``; a :class:`~shoulder_pin.errors.ShoulderPinError` otherwise."""
         if self.model is not model:
-            from shoulder_pin.errors import ShoulderPinError
+            from shoulder_pin.errors import StateError
 
-            raise ShoulderPinError("this ShoulderData belongs to another model; make one with model.create_data()")
+            raise StateError("this ShoulderData belongs to another model; make one with model.create_data()")
         return self
 
     def __repr__(self) -> str:

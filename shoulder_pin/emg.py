@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError, UnknownNameError
+from shoulder_pin.errors import EMGDataError, MissingExtraError, ShoulderPinError, UnknownNameError
 from shoulder_pin.fileio import atomic_target
 
 __all__ = ["QUANTITIES", "EMGDataError", "MissingExtraError", "add_cli", "compare_emg", "read_table"]
@@ -45,14 +45,6 @@ _PREFIX = {"activation": "a_", "force": "F_"}
 _ANGLE = "elevation_deg"
 _MIN_ANGLES = 3
 _ANGLE_TOL = 1e-9  # [deg] an EMG angle this close to the end of the predicted range counts as inside
-
-
-class EMGDataError(ShoulderPinError, ValueError):
-    """A prediction or EMG table is unreadable, non-numeric, or does not fit the other table."""
-
-
-class MissingExtraError(ShoulderPinError, ImportError):
-    """An optional dependency (an extra of the package) is not installed."""
 
 
 @dataclass(frozen=True)

@@ -8,12 +8,23 @@ what is valid.
 from __future__ import annotations
 
 __all__ = [
+    "EMGDataError",
     "InfeasibleLoadError",
+    "LoadError",
+    "MeshFileError",
+    "MeshcatMissingError",
+    "MissingExtraError",
     "ModelFileError",
+    "OLOError",
+    "OptionError",
     "PostureError",
+    "ScreenshotError",
+    "ServerError",
     "ShoulderPinError",
     "ShoulderPinWarning",
     "SolverError",
+    "StateError",
+    "StudyError",
     "UnknownNameError",
     "WrappingError",
 ]
@@ -58,4 +69,58 @@ class SolverError(ShoulderPinError):
 
 
 class InfeasibleLoadError(ShoulderPinError):
-    """The muscles cannot balance the load at this posture (raised only where a result is required)."""
+    """The muscles cannot balance the load at this posture (raised only where a result is required, e.g.
+    :meth:`shoulder_pin.statics.StaticSolution.require`).
+
+    Attributes: ``axes`` (the joint axes and constraints that cannot be met, e.g. ``("gh_x", "gh_cone")``)
+    and ``max_load_scale`` (the largest feasible scale of the loads, None without loads).
+    """
+
+    def __init__(self, message: str, axes: tuple[str, ...] = (), max_load_scale: float | None = None):
+        super().__init__(message)
+        self.axes = tuple(axes)
+        self.max_load_scale = max_load_scale
+
+
+class OptionError(ShoulderPinError, ValueError):
+    """An option or argument has a value outside its valid range (the message names the range)."""
+
+
+class StateError(ShoulderPinError, RuntimeError):
+    """A call came out of order (e.g. an OLO before any solve), or an object is used with another model."""
+
+
+class LoadError(ShoulderPinError, ValueError):
+    """A load is malformed: non-finite, unknown point or frame."""
+
+
+class StudyError(ShoulderPinError):
+    """A checkpoint folder belongs to another study, or its ``study.json`` is corrupt."""
+
+
+class OLOError(ShoulderPinError, ValueError):
+    """An OLO curve or a set of angles is malformed (length, spacing, NaN, span, weights, degree)."""
+
+
+class EMGDataError(ShoulderPinError, ValueError):
+    """A prediction or EMG table is unreadable, non-numeric, or does not fit the other table."""
+
+
+class MissingExtraError(ShoulderPinError, ImportError):
+    """An optional dependency (an extra of the package) is not installed."""
+
+
+class MeshcatMissingError(MissingExtraError):
+    """meshcat is not installed (the ``viz`` extra)."""
+
+
+class MeshFileError(ModelFileError):
+    """A mesh file is missing, unreadable or malformed (the message names the file)."""
+
+
+class ScreenshotError(ShoulderPinError):
+    """No Chromium was found, or it failed to render the page."""
+
+
+class ServerError(ShoulderPinError):
+    """The Meshcat server could not be started or reached."""

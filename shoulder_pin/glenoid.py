@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shoulder_pin.errors import UnknownNameError
+from shoulder_pin.errors import OptionError, UnknownNameError
 
 __all__ = ["GH_CONES", "GlenoidCone", "glenoid_axes", "glenoid_cone"]
 
@@ -77,7 +77,7 @@ def glenoid_cone(name: str, scapula_rotation: np.ndarray, facets: int = 16) -> G
     if ratios is None:
         return None
     if facets < 4:
-        raise UnknownNameError("facet count", facets, ("an integer ≥ 4",))
+        raise OptionError(f"cone_facets: an integer ≥ 4, got {facets!r}")
     axes = scapula_rotation @ glenoid_axes()
     n, s, a = axes[:, 0], axes[:, 1], axes[:, 2]
     theta = 2 * np.pi * np.arange(facets) / facets

@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin._input import real_array, real_number
-from shoulder_pin.errors import ShoulderPinError, UnknownNameError
+from shoulder_pin.errors import LoadError, UnknownNameError
 from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.model import BODIES, Model
 from shoulder_pin.posture import joint_frames
@@ -38,10 +38,6 @@ __all__ = [
 ]
 
 FRAMES = ("thorax", "local")
-
-
-class LoadError(ShoulderPinError, ValueError):
-    """A load is malformed: non-finite, unknown point or frame."""
 
 
 #: Largest accepted bound on a load's moment about any joint [N·m]: beyond it the generalized forces

@@ -242,7 +242,8 @@ class Model:
         self.muscles_path = Path(muscles_path)
         if not self.urdf_path.is_file():
             raise ModelFileError(f"URDF file not found: {self.urdf_path}")
-        if not (np.isfinite(body_mass) and body_mass > 0):
+        if isinstance(body_mass, bool) or not isinstance(body_mass, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(body_mass) and body_mass > 0):
             raise ModelFileError(f"body_mass must be a positive number of kg, got {body_mass!r}")
         self.body_mass = float(body_mass)
         self.pin_revolute = load_urdf_checked(self.urdf_path)  # strict read first; then Pinocchio, compared

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import OptionError
 from shoulder_pin.hill import hill_parameters
 from shoulder_pin.loads import PointForce, generalized_force
 from shoulder_pin.model import BODIES, Model
@@ -127,7 +127,7 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
     """
     masses = [float(m) for m in masses]
     if not all(np.isfinite(m) and m >= 0 for m in masses):
-        raise ShoulderPinError(f"masses must be finite and ≥ 0 kg, got {masses}")
+        raise OptionError(f"masses must be finite and ≥ 0 kg, got {masses}")
     opts = StaticsOptions(**options)
     problem = build_problem(model, posture, (), opts, paths=paths)
     elbow, u, e_ref = load_frame(model, posture)
@@ -140,11 +140,11 @@ def orientations(step_deg: float = 1.0, phi_deg: Sequence[float] | None = None) 
     """Load orientations [deg]: ``phi_deg`` (mod 360) or the full circle at ``step_deg`` (must divide 360)."""
     if phi_deg is None:
         if not (np.isfinite(step_deg) and 0 < step_deg <= 90 and abs(360.0 / step_deg - round(360.0 / step_deg)) < 1e-9):
-            raise ShoulderPinError(f"step_deg must divide 360 and lie in (0, 90], got {step_deg}")
+            raise OptionError(f"step_deg must divide 360 and lie in (0, 90], got {step_deg}")
         return np.arange(0.0, 360.0, step_deg)
     phi = np.asarray(phi_deg, dtype=float) % 360.0
     if not np.all(np.isfinite(phi)):
-        raise ShoulderPinError("phi_deg must be finite")
+        raise OptionError("phi_deg must be finite")
     return phi
 
 
@@ -298,7 +298,7 @@ def optimal_load_orientation(sweep: OrientationSweep, muscle: str, model: Model 
     """
     if model is None:
         if muscle not in sweep.muscle_names:
-            raise ShoulderPinError(f"pass the model to resolve the alias {muscle!r}")
+            raise OptionError(f"pass the model to resolve the alias {muscle!r}")
         curve = sweep.activations[:, sweep.muscle_names.index(muscle)]
     else:
         curve = sweep.curve(model, muscle)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import OLOError
 
 __all__ = [
     "CircularFit", "OLOError", "OLOResult", "circular_mean_deg", "circular_moving_average",
@@ -41,10 +41,6 @@ DEFAULT_MIN_ACTIVATION = 0.02
 #: a well-distributed high activation makes the OLO uncertain, DESIGN.md "covering most of the circle".
 DEFAULT_INSENSITIVE_SPAN_DEG = 270.0
 _SNAP_DEG = 1e-9  # results within this of 360° are reported as 0°
-
-
-class OLOError(ShoulderPinError, ValueError):
-    """An OLO curve or a set of angles is malformed (length, spacing, NaN, span, weights, degree)."""
 
 
 def _wrap360(a):

@@ -7,7 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import MissingExtraError
 from shoulder_pin.fileio import atomic_target
 
 __all__ = ["plot_activation_vs_load", "plot_olo_vs_trajectory", "plot_polar_activation", "plot_training_bars"]
@@ -20,7 +20,7 @@ def _pyplot() -> Any:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise ShoulderPinError("plots need matplotlib: pip install 'shoulder_pin[plots]'") from None
+        raise MissingExtraError("plots need matplotlib: pip install 'shoulder_pin[plots]'") from None
     return plt
 
 

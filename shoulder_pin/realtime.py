@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import LoadError, OptionError, PostureError, ShoulderPinError, StateError
 from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.loads import Load
 from shoulder_pin.model import BODIES, Model
@@ -94,11 +94,11 @@ class RealtimeSolver:
     def __init__(self, model: Model, *, criterion: str = "stress2", gh_stability: str | bool = "kian2019",
                  max_iter: int = 200, threads: int = 1, **options: Any):
         if threads != 1:
-            raise ShoulderPinError(f"threads={threads}: only threads=1 is supported")
+            raise OptionError(f"threads={threads}: only threads=1 is supported")
         self.model = model
         self.options = StaticsOptions(criterion=criterion, gh_stability=gh_stability, **options)
         if self.options.criterion in LP_CRITERIA:
-            raise ShoulderPinError("the real-time solver runs the QP criteria: stress2, volume_stress2, activation2")
+            raise OptionError("the real-time solver runs the QP criteria: stress2, volume_stress2, activation2")
         m = model.n_muscles
         self.result = RealtimeResult(np.zeros(m), np.zeros(m), np.zeros(3))
         self.problem = PoseQP(model, self.options)
@@ -126,12 +126,12 @@ class RealtimeSolver:
             for k in (0, 4, 8):
                 n = math.sqrt(q[k] * q[k] + q[k + 1] * q[k + 1] + q[k + 2] * q[k + 2] + q[k + 3] * q[k + 3])
                 if not abs(n - 1.0) <= ORTHONORMAL_TOL:  # also catches NaN
-                    raise ShoulderPinError(f"q[{k}:{k + 4}]: quaternion norm {n:.9f}, expected 1 (±{ORTHONORMAL_TOL:g})")
+                    raise PostureError(f"q[{k}:{k + 4}]: quaternion norm {n:.9f}, expected 1 (±{ORTHONORMAL_TOL:g})")
                 q[k:k + 4] /= n
             lo, hi = self._angle_range
             for i in (12, 13):
                 if not lo[i - 12] <= q[i] <= hi[i - 12]:
-                    raise ShoulderPinError(f"q[{i}] = {q[i]!r} rad is outside the model's range "
+                    raise PostureError(f"q[{i}] = {q[i]!r} rad is outside the model's range "
                                            f"[{lo[i - 12]:.4f}, {hi[i - 12]:.4f}] rad (elbow flexion, pronation)")
             return q
         if isinstance(pose, dict):
@@ -142,17 +142,17 @@ class RealtimeSolver:
                 posture = posture_from_isb(m, pose["clavicle"], pose["scapula"], pose["humerus"],
                                            pose.get("elbow_flexion", 0.0), pose.get("pro_sup"))
             else:
-                raise ShoulderPinError("pose dict needs sc/ac/gh rotations or clavicle/scapula/humerus ISB angles, "
+                raise PostureError("pose dict needs sc/ac/gh rotations or clavicle/scapula/humerus ISB angles, "
                                        f"got {sorted(pose)}")
             return self._configuration(posture)
         if np.iscomplexobj(pose):  # np.asarray(..., float) would drop the imaginary part silently
-            raise ShoulderPinError("pose: a complex array is not a configuration; give real numbers")
+            raise PostureError("pose: a complex array is not a configuration; give real numbers")
         arr = np.asarray(pose, dtype=float)
         if arr.shape == (14,):
             return self._configuration(posture_from_q(arr, m))
         if arr.shape == (11,):
             return self._configuration(posture_from_revolute(arr, m))
-        raise ShoulderPinError(f"pose: a Posture, a dict, a spherical q (14,) or revolute q (11,); got shape {arr.shape}")
+        raise PostureError(f"pose: a Posture, a dict, a spherical q (14,) or revolute q (11,); got shape {arr.shape}")
 
     def solve(self, pose: Any, loads: Sequence[Load] = ()) -> RealtimeResult:
         """Solve one tick; returns :attr:`result` (same object every tick). Never raises on bad input."""
@@ -197,11 +197,11 @@ class RealtimeSolver:
         Returns ``{"olo_deg", "valid", "force_thorax" [N], "force_humerus" [N], "point_thorax" [m]}``.
         """
         if self._last_q is None:
-            raise ShoulderPinError("solve() a posture first: olo() uses the last solved posture")
+            raise StateError("solve() a posture first: olo() uses the last solved posture")
         model, pr = self.model, self.problem
         phi = orientations(step_deg)
         if not (np.isfinite(mass_kg) and mass_kg >= 0):
-            raise ShoulderPinError(f"mass_kg must be finite and ≥ 0, got {mass_kg}")
+            raise LoadError(f"mass_kg must be finite and ≥ 0, got {mass_kg}")
         pr.fill(self._last_q, ())  # the unloaded pose QP (the next tick refills it)
         qp = QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb, ub=pr.ub)
         frame = load_frame(model, None, pr.pinocchio_data())

@@ -13,6 +13,7 @@ import numpy as np
 
 from shoulder_pin import hill as _hill
 from shoulder_pin import moment_arms as _moment_arms
+from shoulder_pin import muscles as _muscles
 from shoulder_pin import paths as _paths
 from shoulder_pin import posture as _posture
 from shoulder_pin import rhythm as _rhythm
@@ -87,8 +88,9 @@ class ShoulderModel(Model):
         return [np.array(p) for p in _paths.compute_paths(self, posture, mode).points]
 
     def muscle_lengths(self, posture: Posture, mode: str = "opensim") -> np.ndarray:
-        """Muscle–tendon lengths (n_muscles,) [m] in ``muscle_names`` order."""
-        return np.array(_paths.compute_paths(self, posture, mode).lengths)
+        """Muscle–tendon lengths (n_muscles,) [m] in ``muscle_names`` order (:func:`~shoulder_pin.muscles.muscle_state`:
+        one compiled pass per posture, shared with :meth:`moment_arms` and :meth:`muscle_capacity`)."""
+        return _muscles.muscle_state(self, posture, mode).lengths.copy()
 
     def moment_arms(self, posture: Posture, *, isb: bool = False, include_forearm: bool = False,
                     mode: str = "opensim") -> np.ndarray:
@@ -98,12 +100,18 @@ class ShoulderModel(Model):
         """
         if isb:
             return _moment_arms.moment_arms_joint_angles(self, posture, mode)
-        return _moment_arms.moment_arms(self, posture, include_forearm=include_forearm, mode=mode)
+        rows = 11 if include_forearm else 9
+        return _muscles.muscle_state(self, posture, mode).moment_arms[:rows].copy()
 
-    def muscle_capacity(self, posture: Posture, passive: str = "equilibrium",
+    def muscle_capacity(self, posture: Posture, passive: str = "off",
                         mode: str = "opensim") -> tuple[np.ndarray, np.ndarray]:
-        """``(F_act, F_pas)`` [N] so that a muscle's force is ``a·F_act + F_pas`` (see :mod:`shoulder_pin.hill`)."""
-        return _hill.muscle_capacity(self, _paths.compute_paths(self, posture, mode).lengths, passive)
+        """``(F_act, F_pas)`` [N] so that a muscle's force is ``a·F_act + F_pas`` (see :mod:`shoulder_pin.hill`).
+
+        ``passive`` defaults to "off", the statics' default (it was "equilibrium", which solves the
+        fibre–tendon equilibrium in numpy: 8.6 ms a call); "rigid" and "equilibrium" as in the statics.
+        """
+        state = _muscles.muscle_state(self, posture, mode, passive)
+        return state.f_act.copy(), state.f_pas.copy()
 
     @property
     def pcsa(self) -> np.ndarray:

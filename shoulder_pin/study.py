@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError, ShoulderPinWarning
+from shoulder_pin.errors import ShoulderPinWarning, StudyError
 from shoulder_pin.fileio import atomic_target, remove_stale_temporaries, write_text_atomic
 from shoulder_pin.model import Model
 from shoulder_pin.olo import OrientationSweep, load_directions, load_frame, orientations, sweep_many
@@ -34,10 +34,6 @@ __all__ = ["CheckpointWarning", "StudyError", "StudyResult", "run_olo_study"]
 _STATUSES = frozenset({"optimal", "infeasible", "unbounded", "max_iter", "error"})
 #: |q - stored q| allowed (the study key rounds q to 12 decimals)
 _Q_TOL = 1e-11
-
-
-class StudyError(ShoulderPinError):
-    """A checkpoint folder belongs to another study, or its ``study.json`` is corrupt."""
 
 
 class CheckpointWarning(ShoulderPinWarning):

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import OptionError
 from shoulder_pin.fileio import write_text_atomic
 from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
@@ -87,9 +87,9 @@ def trajectory_rates(model: Model, postures: Sequence[Posture], times: Sequence[
     """
     t = np.asarray(times, dtype=float)
     if t.shape != (len(postures),) or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ShoulderPinError(f"times: {len(postures)} increasing finite values [s] needed, got {times!r}")
+        raise OptionError(f"times: {len(postures)} increasing finite values [s] needed, got {times!r}")
     if len(postures) < 3:
-        raise ShoulderPinError("a timed trajectory needs at least 3 postures for accelerations")
+        raise OptionError("a timed trajectory needs at least 3 postures for accelerations")
     pm = model.pin_spherical
     q = [p.q for p in postures]
     n = len(q)

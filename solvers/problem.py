@@ -153,6 +153,29 @@ class QPProblem:
             object.__setattr__(self, name, _frozen(value))
 
     @classmethod
+    def _view(cls, H: FloatArray, g: FloatArray, A: FloatArray, b: FloatArray, C: FloatArray, l: FloatArray,  # noqa: E741
+              u: FloatArray, lb: FloatArray, ub: FloatArray) -> QPProblem:
+        """A problem over the caller's own arrays, not copied and not validated: valid only while the
+        caller leaves them unchanged (the fast path's read of a filled buffer)."""
+        problem = object.__new__(cls)
+        for name, value in zip(_FIELDS, (H, g, A, b, C, l, u, lb, ub)):
+            object.__setattr__(problem, name, value)
+        return problem
+
+    @classmethod
+    def _trusted(cls, H: FloatArray, g: FloatArray, A: FloatArray, b: FloatArray, C: FloatArray, l: FloatArray,  # noqa: E741
+                 u: FloatArray, lb: FloatArray, ub: FloatArray) -> QPProblem:
+        """Read-only copies of arrays that already have the right shapes and dtypes, without validation
+        (for a builder that made them itself, e.g. the compiled fill; NaN in them is caught by the
+        solve's own checks)."""
+        problem = object.__new__(cls)
+        for name, value in zip(_FIELDS, (H, g, A, b, C, l, u, lb, ub)):
+            copy = np.array(value, dtype=np.float64)
+            copy.setflags(write=False)
+            object.__setattr__(problem, name, copy)
+        return problem
+
+    @classmethod
     def build(
         cls,
         H: ArrayLike,

@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from shoulder_pin.hill import muscle_capacity
 from shoulder_pin.moment_arms import moment_arms
 from shoulder_pin.paths import compute_paths
 from shoulder_pin.posture import anatomical_axes
@@ -80,8 +81,16 @@ def test_moment_arms_equal_finite_differences_shortest_mode_all_muscles(model, p
 
 def test_model_facade_matches_stage_functions(model, postures):
     p = postures[0]
-    np.testing.assert_array_equal(model.muscle_lengths(p), compute_paths(model, p).lengths)
-    np.testing.assert_array_equal(model.moment_arms(p), moment_arms(model, p))
+    # the model API runs lengths and moment arms in one compiled pass (shoulder_pin.muscles): round-off
+    np.testing.assert_allclose(model.muscle_lengths(p), compute_paths(model, p).lengths, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(model.moment_arms(p), moment_arms(model, p), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(model.moment_arms(p, include_forearm=True), moment_arms(model, p, include_forearm=True),
+                               rtol=0, atol=1e-14)
+    for passive in ("off", "rigid", "equilibrium"):
+        got = model.muscle_capacity(p, passive=passive)
+        ref = muscle_capacity(model, compute_paths(model, p).lengths, passive)
+        np.testing.assert_allclose(got[0], ref[0], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(got[1], ref[1], rtol=1e-12, atol=1e-9)
     assert model.moment_arms(p, isb=True).shape == (9, model.n_muscles)
     f_act, f_pas = model.muscle_capacity(p)
     assert f_act.shape == f_pas.shape == (model.n_muscles,) and np.all(f_act >= 0) and np.all(f_pas >= 0)

@@ -25,7 +25,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from shoulder_pin.errors import PostureError, ShoulderPinError
+from shoulder_pin.errors import OptionError, PostureError, ShoulderPinError
 
 __all__ = ["add_cli", "cmd_view", "main", "parse_range"]
 
@@ -90,7 +90,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.elevation is None and not args.trajectory:
         raise PostureError("give --elevation DEG or --trajectory FROM:TO:STEP")
     if args.olo and not args.muscle:
-        raise ShoulderPinError("--olo needs --muscle NAME (the muscle whose optimal load orientation is drawn)")
+        raise OptionError("--olo needs --muscle NAME (the muscle whose optimal load orientation is drawn)")
     model = load_model(args.model, body_mass=args.body_mass)
     if args.muscle:
         model.muscle_group(args.muscle)  # an unknown name fails before any work, listing the valid ones

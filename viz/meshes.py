@@ -25,7 +25,7 @@ from typing import Iterable, Sequence
 import defusedxml.ElementTree as SafeET
 import numpy as np
 
-from shoulder_pin.errors import ModelFileError
+from shoulder_pin.errors import MeshFileError
 
 __all__ = [
     "BODY_MESH_NAMES",
@@ -62,10 +62,6 @@ _VTK_TYPES = {
     "Int32": np.int32, "UInt32": np.uint32, "Int64": np.int64, "UInt64": np.uint64,
     "Float32": np.float32, "Float64": np.float64,
 }
-
-
-class MeshFileError(ModelFileError):
-    """A mesh file is missing, unreadable or malformed (the message names the file)."""
 
 
 @dataclass(frozen=True, eq=False)

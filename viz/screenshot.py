@@ -12,15 +12,11 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import ScreenshotError
 
 __all__ = ["CHROMIUM_CANDIDATES", "ScreenshotError", "find_chromium", "html_screenshot"]
 
 CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
-
-
-class ScreenshotError(ShoulderPinError):
-    """No Chromium was found, or it failed to render the page."""
 
 
 def find_chromium() -> str | None:

@@ -19,15 +19,11 @@ import subprocess
 import sys
 from typing import Sequence
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import ServerError
 
 __all__ = ["DEFAULT_HOST", "ServerError", "make_bridge", "start_server"]
 
 DEFAULT_HOST = "127.0.0.1"
-
-
-class ServerError(ShoulderPinError):
-    """The Meshcat server could not be started or reached."""
 
 
 def _bridge_class():  # noqa: ANN202 - defined lazily so importing this module does not import meshcat

@@ -41,7 +41,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from shoulder_pin.errors import ShoulderPinError
+from shoulder_pin.errors import MeshcatMissingError, OptionError
 from shoulder_pin.model import BODIES
 from shoulder_pin.viz import colors, overlays, scene
 from shoulder_pin.viz.meshes import body_mesh_files, read_mesh
@@ -53,10 +53,6 @@ __all__ = ["MeshcatMissingError", "ShoulderViewer", "require_meshcat"]
 
 ROOT = "shoulder_pin"
 _FOV_DEG = 40.0  # vertical field of view of our camera (meshcat's default 75° distorts at close range)
-
-
-class MeshcatMissingError(ShoulderPinError, ImportError):
-    """meshcat is not installed (the ``viz`` extra)."""
 
 
 def require_meshcat() -> Any:
@@ -124,11 +120,11 @@ class ShoulderViewer:
         self.model = model
         self.load_scale, self.reaction_scale = float(load_scale), float(reaction_scale)
         if not all(np.isfinite(x) and x > 0 for x in (self.load_scale, self.reaction_scale)):
-            raise ShoulderPinError(f"load_scale and reaction_scale must be positive [m/N], got {load_scale}, "
+            raise OptionError(f"load_scale and reaction_scale must be positive [m/N], got {load_scale}, "
                                    f"{reaction_scale}")
         self.view_direction = np.asarray(view_direction, float).reshape(3)
         if not (np.all(np.isfinite(self.view_direction)) and np.linalg.norm(self.view_direction) > 0):
-            raise ShoulderPinError(f"view_direction must be a non-zero 3-vector, got {view_direction}")
+            raise OptionError(f"view_direction must be a non-zero 3-vector, got {view_direction}")
         self.cone = cone
         self._cone_item = scene.glenoid_cone_item(model, cone)  # validates the name
         self.title = "shoulder_pin"
@@ -353,9 +349,9 @@ class ShoulderViewer:
 
         postures = list(postures)
         if not postures:
-            raise ShoulderPinError("animate needs at least one posture")
+            raise OptionError("animate needs at least one posture")
         if solutions is not None and len(solutions) != len(postures):
-            raise ShoulderPinError(f"got {len(solutions)} solutions for {len(postures)} postures")
+            raise OptionError(f"got {len(solutions)} solutions for {len(postures)} postures")
         per_frame_olo = isinstance(olo, OLOCluster) and len(olo.arrows_origin) == len(postures)
         self._node("state").delete()
         self._node("trajectory").delete()

@@ -38,15 +38,15 @@ pose QP with the same :class:`~shoulder_pin.statics.layout.PoseQP` kept in the c
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Sequence
-from dataclasses import fields
 from typing import Any
 
 import numpy as np
 
 from shoulder_pin.data import ShoulderData
-from shoulder_pin.errors import UnknownNameError
+from shoulder_pin.errors import PostureError, UnknownNameError
 from shoulder_pin.loads import Load
 from shoulder_pin.model import Model
 from shoulder_pin.posture import Posture
@@ -96,15 +96,21 @@ __all__ = [
 
 def options_key(options: StaticsOptions) -> tuple:
     """A hashable key of ``options`` (weights as a tuple), for the per-data cache of pose QPs."""
-    key = []
-    for f in fields(options):
-        value = getattr(options, f.name)
-        if isinstance(value, dict):
-            value = tuple(sorted((str(k), float(v)) for k, v in value.items()))
-        elif isinstance(value, np.ndarray) or (value is not None and not isinstance(value, (str, int, float, bool))):
-            value = tuple(np.asarray(value, dtype=float).ravel().tolist())
-        key.append(value)
-    return tuple(key)
+    return options.key
+
+
+@functools.lru_cache(maxsize=64)
+def _options_of(criterion: str, gh_stability: str | bool, items: frozenset) -> StaticsOptions:
+    return StaticsOptions(criterion=criterion, gh_stability=gh_stability, **dict(items))
+
+
+def _options(criterion: str, gh_stability: str | bool, options: dict[str, Any]) -> StaticsOptions:
+    """The :class:`StaticsOptions` of solve()'s keywords; the same object for the same hashable keywords
+    (a control loop's repeated calls skip the validation)."""
+    try:
+        return _options_of(criterion, gh_stability, frozenset(options.items()))
+    except TypeError:  # unhashable values (weights as a dict or an array)
+        return StaticsOptions(criterion=criterion, gh_stability=gh_stability, **options)
 
 
 def pose_qp(model: Model, options: StaticsOptions, data: ShoulderData | None = None) -> tuple[PoseQP, QPDriver]:
@@ -140,8 +146,6 @@ def _vector(value: Any, model: Model, name: str) -> np.ndarray | None:
         return None
     arr = np.asarray(value, dtype=float)
     if arr.shape != (model.nv,) or not np.all(np.isfinite(arr)):
-        from shoulder_pin.errors import PostureError
-
         raise PostureError(f"{name}: expected {model.nv} finite generalized values [rad/s or rad/s²], got {value!r}")
     return arr
 
@@ -168,8 +172,11 @@ def solve(model: Model, posture: Posture, loads: Sequence[Load] = (), *, criteri
         **options: further :class:`StaticsOptions` fields (weights, sc_axial, reserves, …); other
             keywords go to a qpsolvers solver.
     """
+    if not isinstance(posture, Posture):
+        raise PostureError(f"posture: a shoulder_pin.Posture (e.g. model.rhythm_posture(...), posture_from_q), "
+                           f"got {type(posture).__name__}")
     solver_options = {k: options.pop(k) for k in list(options) if k not in StaticsOptions.__dataclass_fields__}
-    opts = StaticsOptions(criterion=criterion, gh_stability=gh_stability, **options)
+    opts = _options(criterion, gh_stability, options)
     if solver != "proxqp" or opts.criterion in LP_CRITERIA or solver_options:
         problem = build_problem(model, posture, loads, opts, velocity=velocity, acceleration=acceleration, data=data)
         return solve_problem(model, problem, solver=solver, diagnose=diagnose, **solver_options)
@@ -198,10 +205,12 @@ def solve_filled(model: Model, pq: PoseQP, driver: QPDriver, status: str, iterat
     becomes outputs)."""
     x = driver.x.copy()
     x.setflags(write=False)
-    problem = pq.static_problem()
+    # an optimal answer only needs the outputs: read the filled buffers; a failed one is diagnosed on copies
+    problem = pq.static_problem(view=status == "optimal" or not diagnose)
     empty = np.zeros(0)
     res = QPResult._trusted(x=x, y=empty, z=empty, z_box=empty, status=status, iterations=iterations,
                             solve_time_s=elapsed, primal_residual=driver.residual, dual_residual=float("nan"),
                             objective=float(problem.qp.objective(x)) if np.isfinite(x).all() else float("nan"),
                             solver=driver.method)
-    return solution_from_problem(model, problem, res, x, elapsed, diagnose, method=driver.method)
+    return solution_from_problem(model, problem, res, x, elapsed, diagnose, method=driver.method,
+                                 residual=driver.residual if status == "optimal" else None)

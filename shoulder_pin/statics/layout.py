@@ -136,6 +136,9 @@ class PoseQP:
         self.m = m
         self.applied: tuple = ()  # the last fill's applied forces (body, point, force, couple), thorax frame
         self.lp = options.criterion in LP_CRITERIA
+        self._reaction_joint_ids = tuple(self.pm.getJointId(j) for j in REACTION_JOINTS)
+        self._joint_child_body = np.array([child for child, _bone in REACTION_JOINTS.values()])
+        self._glenoid_axis_local = np.array(glenoid_axes()[:, 0])
         self._H_layout, self._g_layout = np.array(qp.H), np.array(qp.g)
 
     def fill(self, q: np.ndarray, loads: Sequence[Load] = (), velocity: np.ndarray | None = None,
@@ -228,36 +231,43 @@ class PoseQP:
             np.copyto(self.g, self._g_layout)
 
     # -- the filled QP as a StaticProblem (copies), for solve() and the studies --------------------
-    def static_problem(self) -> StaticProblem:
+    def static_problem(self, *, view: bool = False) -> StaticProblem:
         """The last fill as a :class:`~shoulder_pin.statics.problem.StaticProblem` (copies of the arrays): the
         QP, every reaction map (SC, AC, GH; thorax frame), the bone rotations, the glenoid axis, the loads'
-        parts of ``b`` and ``u``, and for the LP criteria the LP cost or rows."""
-        _model, ws, n, m = self.model, self.ws, self.n, self.m
+        parts of ``b`` and ``u``, and for the LP criteria the LP cost or rows.
+
+        ``view=True``: the QP, ``A_full``, ``b_full`` and the capacities are this object's own buffers, not
+        copies (valid until the next fill; for turning a solve into outputs at once, as ``solve()`` does)."""
+        ws, n, m = self.ws, self.n, self.m
         sl = self.slices
         R = self.R
-        data = self.data
+        f = self.data.f
+        # per joint (SC, AC, GH): F = F0 + G x, with the muscles' subtree forces, RNEA's joint force and the
+        # loads on the distal subtree (thorax frame)
+        load_force = np.zeros((3, 3))
+        for body, _p, force, _c in self.applied:
+            load_force[self._joint_child_body <= body] += force
         reactions = {}
-        for J, (joint, (child, _bone)) in enumerate(REACTION_JOINTS.items()):
+        for J, joint in enumerate(REACTION_JOINTS):
             G = np.zeros((3, n))
             sub = ws.subtree[J]
-            G[:, sl["a"]] = sub * ws.f_act
-            load_force = np.zeros(3)
-            for body, _p, f, _c in self.applied:
-                if body >= child:
-                    load_force += f
-            jid = self.pm.getJointId(joint)
-            F0 = sub @ ws.f_pas - self.joint_R[J] @ data.f[jid].linear + load_force
-            if child <= _SCAPULA:
+            np.multiply(sub, ws.f_act, out=G[:, sl["a"]])
+            F0 = sub @ ws.f_pas - self.joint_R[J] @ f[self._reaction_joint_ids[J]].linear + load_force[J]
+            if self._joint_child_body[J] <= _SCAPULA:
                 G[:, sl["c"]] = self.dirs.T * CONTACT_UNIT
             reactions[joint] = (F0, G)
-        bone_rotations = {b: R[BODIES.index(b)].copy() for b in ("thorax", "clavicle", "scapula")}
-        cone_rows = self.cone_local @ R[_SCAPULA].T if self.n_in else None
-        gh_load = np.zeros(3)
-        for body, _p, f, _c in self.applied:
-            if body >= _HUMERUS:
-                gh_load += f
-        u_load = -cone_rows @ gh_load if cone_rows is not None else np.zeros(0)
-        qp = QPProblem.build(self.H, self.g, A=self.A, b=self.b, C=self.C, l=self.l, u=self.u, lb=self.lb, ub=self.ub)
+        if view:  # what the outputs read, as views of this fill's buffers
+            qp = QPProblem._view(self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.lb, self.ub)
+            own = (ws.f_act, ws.f_pas, self.A_full, self.b_full)
+            bone_rotations = {"thorax": R[0], "clavicle": R[1], "scapula": R[_SCAPULA]}
+            cone_rows = b_load = u_load = None
+        else:
+            qp = QPProblem._trusted(self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.lb, self.ub)
+            own = (ws.f_act.copy(), ws.f_pas.copy(), self.A_full.copy(), self.b_full.copy())
+            bone_rotations = {"thorax": R[0].copy(), "clavicle": R[1].copy(), "scapula": R[_SCAPULA].copy()}
+            cone_rows = self.cone_local @ R[_SCAPULA].T if self.n_in else None
+            u_load = -cone_rows @ load_force[2] if cone_rows is not None else np.zeros(0)
+            b_load = -(self.S @ self.tau_ext)
         lp_cost = lp_ub = None
         if self.lp:
             w = self.weights
@@ -268,10 +278,10 @@ class PoseQP:
             else:  # minmax: one more variable t, rows w (stress a + pass) − t ≤ 0
                 lp_ub = (np.hstack([np.diag(w * stress), np.zeros((m, n - m)), -np.ones((m, 1))]),
                          -w * ws.f_pas * self._stress_scale)
-        return StaticProblem(self.options, qp, self.row_names, m, dict(sl), ws.f_act.copy(), ws.f_pas.copy(),
-                             self.A_full.copy(), self.b_full.copy(), self.template.sc_axis, reactions, bone_rotations,
-                             R[_SCAPULA] @ glenoid_axes()[:, 0], self.body_weight, lp_cost, lp_ub,
-                             -(self.S @ self.tau_ext), u_load, self.S, cone_rows)
+        return StaticProblem(self.options, qp, self.row_names, m, dict(sl), *own, self.template.sc_axis, reactions,
+                             bone_rotations,
+                             R[_SCAPULA] @ self._glenoid_axis_local, self.body_weight, lp_cost, lp_ub,
+                             b_load, u_load, self.S, cone_rows)
 
 
 #: the name the real-time solver and earlier releases use

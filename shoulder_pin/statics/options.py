@@ -8,12 +8,12 @@ for the formulation). Units inside the QP: activations (dimensionless), contact 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
-from shoulder_pin.errors import UnknownNameError
+from shoulder_pin.errors import OptionError, UnknownNameError
 from shoulder_pin.glenoid import GH_CONES
 from shoulder_pin.hill import PASSIVE_MODES
 from shoulder_pin.model import Model
@@ -68,6 +68,23 @@ class StaticsOptions:
             raise UnknownNameError("passive mode", self.passive, PASSIVE_MODES)
         if self.path_mode not in PATH_MODES:
             raise UnknownNameError("path mode", self.path_mode, PATH_MODES)
+        object.__setattr__(self, "key", _options_key(self))  # set once, during construction
+
+    key: tuple = field(init=False, repr=False, compare=False, default=())  # hashable form (weights as a tuple)
+
+
+def _options_key(options: StaticsOptions) -> tuple:
+    key = []
+    for f in fields(options):
+        if f.name == "key":
+            continue
+        value = getattr(options, f.name)
+        if isinstance(value, dict):
+            value = tuple(sorted((str(k), float(v)) for k, v in value.items()))
+        elif value is not None and not isinstance(value, (str, int, float, bool)):
+            value = tuple(np.asarray(value, dtype=float).ravel().tolist())
+        key.append(value)
+    return tuple(key)
 
 
 def muscle_weights(model: Model, weights: Any) -> np.ndarray:
@@ -80,10 +97,10 @@ def muscle_weights(model: Model, weights: Any) -> np.ndarray:
     else:
         arr = np.asarray(weights, dtype=float)
         if arr.shape != w.shape:
-            raise UnknownNameError("weights shape", arr.shape, (f"({model.n_muscles},)",))
+            raise OptionError(f"weights: an array of shape ({model.n_muscles},) (one per muscle), got shape {arr.shape}")
         w = arr.copy()
     if not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise UnknownNameError("weights", "non-positive or non-finite", ("finite values > 0",))
+        raise OptionError("weights: every weight must be finite and > 0")
     return w
 
 

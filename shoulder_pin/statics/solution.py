@@ -9,12 +9,14 @@ which joint axes or constraints cannot be met and the largest feasible scale of 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from shoulder_pin.errors import InfeasibleLoadError, SolverError
 from shoulder_pin.model import Model
 from shoulder_pin.solvers import QPResult, solve_lp, solve_qp
 from shoulder_pin.statics.options import (
@@ -57,6 +59,16 @@ class StaticSolution:
     @property
     def ok(self) -> bool:
         return self.status == "optimal"
+
+    def require(self) -> StaticSolution:
+        """``self`` if optimal; else :class:`~shoulder_pin.errors.InfeasibleLoadError` (an infeasible pose or
+        load: the axes that cannot be met and the largest feasible load scale) or
+        :class:`~shoulder_pin.errors.SolverError` (no solver reached a checked answer)."""
+        if self.status == "optimal":
+            return self
+        if self.status == "infeasible":
+            raise InfeasibleLoadError(f"infeasible: {self.message}", self.infeasible_axes, self.max_load_scale)
+        raise SolverError(f"the pose QP was not solved (status {self.status}): {self.message}")
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary with the CLI's keys."""
@@ -138,13 +150,14 @@ def _accepted(problem: StaticProblem, res: QPResult, x: np.ndarray) -> bool:
 
 
 def solution_from_problem(model: Model, problem: StaticProblem, res: QPResult, x: np.ndarray, elapsed: float,
-                          diagnose: bool, *, method: str = "") -> StaticSolution:
+                          diagnose: bool, *, method: str = "", residual: float | None = None) -> StaticSolution:
     """The outputs of ``problem`` at ``x`` (the solver's result ``res``).
 
     ``status`` is "optimal" only if the solver said so, every entry of ``x`` and every output is finite,
     and the equilibrium residual is at most :data:`RESIDUAL_TOL` (NaN-safe tests: a NaN never passes).
     A pose that is not solved is diagnosed (``diagnose=True``): "infeasible" with the joint axes (and the
     glenoid cone, ``"gh_cone"``) that cannot be met, and the largest feasible scale of the loads.
+    ``residual``: the equilibrium residual of ``x`` if the caller computed it already (the driver does).
     """
     sl = problem.slices
     status, message = res.status, ""
@@ -157,9 +170,9 @@ def solution_from_problem(model: Model, problem: StaticProblem, res: QPResult, x
     c = np.maximum(x[sl["c"]], 0.0) * CONTACT_UNIT
     forces = problem.f_act * a + problem.f_pas
     qp = problem.qp
-    residual = float(np.max(np.abs(qp.A @ x - qp.b))) if qp.n_eq else 0.0
-    full = problem.A_full @ x - problem.b_full
-    sc_axial = float(-problem.sc_axis @ full[0:3])
+    if residual is None or not finite_x:
+        residual = float(np.max(np.abs(qp.A @ x - qp.b))) if qp.n_eq else 0.0
+    sc_axial = float(-problem.sc_axis @ (problem.A_full[0:3] @ x - problem.b_full[0:3]))
     if status == "optimal" and not residual <= RESIDUAL_TOL:
         status, message = "max_iter", f"equilibrium residual {residual:.3g} N·m > {RESIDUAL_TOL:g}"
     reactions = {}
@@ -170,7 +183,7 @@ def solution_from_problem(model: Model, problem: StaticProblem, res: QPResult, x
     F_gh = reactions["gh"]["thorax"]
     mag = float(np.linalg.norm(F_gh))
     angle = float(np.degrees(np.arccos(np.clip(-F_gh @ problem.glenoid_axis / mag, -1, 1)))) if mag > 0 else 0.0
-    outputs_finite = all(np.all(np.isfinite(v)) for v in (a, c, forces, F_gh)) and np.isfinite(sc_axial)
+    outputs_finite = math.isfinite(float(forces.sum()) + float(F_gh.sum()) + sc_axial)  # a, c: from finite x
     if status == "optimal" and not outputs_finite:
         status, message = "error", "the solution's outputs are not finite"
     infeasible_axes: tuple[str, ...] = ()
