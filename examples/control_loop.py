@@ -22,8 +22,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from shoulder_pin import load_model
-from shoulder_pin.loads import HandLoad
-from shoulder_pin.realtime import RealtimeSolver
+from shoulder_pin.realtime.solver import RealtimeSolver
+from shoulder_pin.statics.loads import HandLoad
 
 
 def recorded_trajectory(model, ticks: int, rate: float, seed: int = 0) -> list[dict]:

@@ -25,19 +25,19 @@ __version__ = "0.1.0"
 #: ``import shoulder_pin`` loads only the exception types: Pinocchio, numba, scipy and the OpenSim reader
 #: load when a name that needs them is first used
 _LAZY = {
-    "import_osim": "io.opensim",
-    "Posture": "posture", "isb_angles": "posture", "posture_from_isb": "posture", "posture_from_q": "posture",
-    "posture_from_rotations": "posture",
-    "rhythm_posture": "rhythm",
+    "import_osim": "model.io.opensim",
+    "ShoulderData": "model.data",
+    "Posture": "posture.pose", "isb_angles": "posture.pose", "posture_from_isb": "posture.pose",
+    "posture_from_q": "posture.pose", "posture_from_rotations": "posture.pose",
+    "rhythm_posture": "posture.rhythm",
     "ShoulderModel": "shoulder", "load_model": "shoulder",
-    "ShoulderData": "data",
-    "HandLoad": "loads", "PointForce": "loads", "Wrench": "loads",
+    "HandLoad": "statics.loads", "PointForce": "statics.loads", "Wrench": "statics.loads",
     "StaticsOptions": "statics", "StaticSolution": "statics", "build_problem": "statics",
     "solve_problem": "statics", "solve": "statics",
-    "solve_trajectory": "trajectory", "TrajectoryResult": "trajectory",
-    "orientation_sweep": "olo", "optimal_load_orientation": "olo", "olo_cluster": "olo",
-    "training_comparison": "olo",
-    "RealtimeSolver": "realtime", "RealtimeResult": "realtime", "solve_batch": "realtime",
+    "solve_trajectory": "statics.trajectory", "TrajectoryResult": "statics.trajectory",
+    "orientation_sweep": "olo.sweeps", "optimal_load_orientation": "olo.sweeps", "olo_cluster": "olo.sweeps",
+    "training_comparison": "olo.sweeps",
+    "RealtimeSolver": "realtime.solver", "RealtimeResult": "realtime.solver", "solve_batch": "realtime.solver",
 }
 
 

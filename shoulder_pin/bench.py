@@ -16,14 +16,14 @@ from typing import Any
 import numba
 import numpy as np
 
-from shoulder_pin.loads import HandLoad
-from shoulder_pin.model import Model
-from shoulder_pin.olo import sweep_many
-from shoulder_pin.paths import compute_paths
-from shoulder_pin.realtime import RealtimeSolver
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.olo.study import run_olo_study
+from shoulder_pin.olo.sweeps import sweep_many
+from shoulder_pin.paths.assemble import compute_paths
+from shoulder_pin.realtime.solver import RealtimeSolver
 from shoulder_pin.solvers import ProxQPSolver
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
-from shoulder_pin.study import run_olo_study
+from shoulder_pin.statics.loads import HandLoad
 
 __all__ = ["machine_info", "percentiles_us", "run_benchmarks", "trajectory"]
 
@@ -100,8 +100,8 @@ def _walk_resolve_us(model: Model, posture: Any) -> dict[str, float]:
     """Re-solve after a change of the load along a 1° orientation sweep (2 kg at the elbow), by the
     sweeps' active-set walk (:mod:`shoulder_pin.solvers.active_set`, ProxSuite where it fails), one
     orientation per call: p50 / p99 / max [µs], ``fallback_share``, and ``per_point_in_sweep_us`` (the
-    same circle solved in one call, as :func:`shoulder_pin.olo.sweep_many` does)."""
-    from shoulder_pin.olo import (
+    same circle solved in one call, as :func:`shoulder_pin.olo.sweeps.sweep_many` does)."""
+    from shoulder_pin.olo.sweeps import (
         _load_sensitivity,
         _RhsSweep,
         load_directions,
@@ -143,7 +143,7 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
       ``proxsuite_resolve_us``: a warm ProxSuite re-solve after a change of b; ``qp_resolve_walk_us``:
       the sweeps' active-set walk along a load sweep, one orientation per call;
     * ``olo_ms``: :meth:`RealtimeSolver.olo` with a 1° sweep (``olo_5deg_ms`` with 5°), ``olo_sweep_ms``:
-      :func:`~shoulder_pin.olo.sweep_many` at 1°, one magnitude;
+      :func:`~shoulder_pin.olo.sweeps.sweep_many` at 1°, one magnitude;
     * ``olo_study_s``: 61 postures × 12 magnitudes × 360 orientations on all CPUs, measured when
       ``study`` else extrapolated from a sample, and ``olo_study_measured``.
     """
@@ -238,7 +238,7 @@ def _public_api_us(model: Model, postures: list, qs: list[np.ndarray], loads: li
 
     * ``solve_us``: :func:`~shoulder_pin.statics.solve` with its full outputs (reactions, GH angle,
       residual), from a Posture whose configuration is computed once (as a caller holding it would);
-    * ``trajectory_us_per_pose``: :func:`~shoulder_pin.trajectory.solve_trajectory` over all postures,
+    * ``trajectory_us_per_pose``: :func:`~shoulder_pin.statics.trajectory.solve_trajectory` over all postures,
       per pose (p50 of 3 runs);
     * ``model_api_us``: ``model.muscle_lengths``, ``model.moment_arms`` and ``model.muscle_capacity`` of
       one posture, the three calls together;
@@ -246,7 +246,7 @@ def _public_api_us(model: Model, postures: list, qs: list[np.ndarray], loads: li
     * ``ratios``: solve / tick on the p50s (timed interleaved, posture by posture), trajectory per pose /
       tick per pose (each trajectory run next to a pass of ticks over the same postures).
     """
-    from shoulder_pin.trajectory import solve_trajectory
+    from shoulder_pin.statics.trajectory import solve_trajectory
 
     for p in postures:
         _ = p.q  # the configuration is a Posture's cached conversion: computed once, outside the timings

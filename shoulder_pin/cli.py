@@ -35,7 +35,7 @@ def _load(args: argparse.Namespace):  # noqa: ANN202 - returns ShoulderModel
 # -- commands ----------------------------------------------------------------------------------------
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from shoulder_pin.model import BODIES
+    from shoulder_pin.model.frozen import BODIES
 
     model = _load(args)
     masses = model.body_masses
@@ -78,7 +78,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_posture(args: argparse.Namespace) -> int:
-    from shoulder_pin.rhythm import rhythm_posture
+    from shoulder_pin.posture.rhythm import rhythm_posture
 
     model = _load(args)
     result = rhythm_posture(model, args.elevation, args.plane, args.axial, elbow_flexion=args.elbow_flexion)
@@ -112,7 +112,7 @@ def cmd_posture(args: argparse.Namespace) -> int:
 
 
 def _loads(args: argparse.Namespace) -> list:
-    from shoulder_pin.loads import HandLoad, PointForce
+    from shoulder_pin.statics.loads import HandLoad, PointForce
 
     loads: list = []
     if getattr(args, "hand_load", 0.0):
@@ -173,7 +173,7 @@ def _angles(start: float, stop: float, step: float) -> np.ndarray:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from shoulder_pin.trajectory import solve_trajectory
+    from shoulder_pin.statics.trajectory import solve_trajectory
 
     model = _load(args)
     els, postures = _trajectory(model, args)
@@ -192,9 +192,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_paths(args: argparse.Namespace) -> int:
-    from shoulder_pin.hill import muscle_capacity
-    from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths
-    from shoulder_pin.paths import compute_paths
+    from shoulder_pin.muscles.hill import muscle_capacity
+    from shoulder_pin.paths.arms import JOINT_ROWS, moment_arms_from_paths
+    from shoulder_pin.paths.assemble import compute_paths
 
     model = _load(args)
     posture = model.rhythm_posture(args.elevation, args.plane, args.axial)
@@ -225,8 +225,8 @@ def cmd_paths(args: argparse.Namespace) -> int:
 
 def _path_jumps(model: Any, args: argparse.Namespace) -> list[dict[str, Any]]:
     """Muscles whose length or moment arm jumps between neighbouring postures of the sweep."""
-    from shoulder_pin.moment_arms import moment_arms_from_paths
-    from shoulder_pin.paths import compute_paths
+    from shoulder_pin.paths.arms import moment_arms_from_paths
+    from shoulder_pin.paths.assemble import compute_paths
 
     els = _range(args.sweep, "--sweep")
     L, A = [], []
@@ -270,7 +270,7 @@ def _trajectory(model: Any, args: argparse.Namespace) -> tuple[np.ndarray, list]
 def cmd_olo(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from shoulder_pin.olo_report import olo_report
+    from shoulder_pin.olo.report import olo_report
 
     model = _load(args)
     if args.all_muscles:
@@ -297,7 +297,7 @@ def cmd_olo(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from shoulder_pin.olo_report import training_report
+    from shoulder_pin.olo.report import training_report
 
     model = _load(args)
     els, postures = _trajectory(model, args)
@@ -355,7 +355,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_import_osim(args: argparse.Namespace) -> int:
-    from shoulder_pin.io.opensim import import_osim
+    from shoulder_pin.model.io.opensim import import_osim
 
     paths = import_osim(args.file, args.out)
     for kind, path in paths.items():
@@ -389,8 +389,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
     def statics_args(p: argparse.ArgumentParser) -> None:
-        from shoulder_pin.glenoid import GH_CONES
         from shoulder_pin.statics import CRITERIA, SC_AXIAL_MODES
+        from shoulder_pin.statics.glenoid import GH_CONES
 
         p.add_argument("--plane", type=float, default=0.0, help="plane of elevation [deg] (0 coronal, 90 sagittal)")
         p.add_argument("--axial", type=float, default=0.0, help="humerus axial rotation [deg]")

@@ -20,7 +20,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable
 
-from shoulder_pin.model import Model
+from shoulder_pin.model.frozen import Model
 
 __all__ = ["model_pool", "worker_model"]
 

@@ -1,4 +1,4 @@
-"""The user-facing model: :class:`ShoulderModel` = frozen :class:`~shoulder_pin.model.Model` + methods.
+"""The user-facing model: :class:`ShoulderModel` = frozen :class:`~shoulder_pin.model.frozen.Model` + methods.
 
 The methods are thin: each calls the function of its stage (posture, rhythm, paths, …) with ``self``,
 so scripts can use either form, ``model.rhythm_posture(90)`` or ``rhythm_posture(model, 90)``.
@@ -11,14 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin import hill as _hill
-from shoulder_pin import moment_arms as _moment_arms
-from shoulder_pin import muscles as _muscles
-from shoulder_pin import paths as _paths
-from shoulder_pin import posture as _posture
-from shoulder_pin import rhythm as _rhythm
-from shoulder_pin.model import DEFAULT_BODY_MASS_KG, Model
-from shoulder_pin.posture import Posture
+from shoulder_pin.model.frozen import DEFAULT_BODY_MASS_KG, Model
+from shoulder_pin.muscles import hill as _hill
+from shoulder_pin.muscles import state as _muscles
+from shoulder_pin.paths import arms as _moment_arms
+from shoulder_pin.paths import assemble as _paths
+from shoulder_pin.posture import pose as _posture
+from shoulder_pin.posture import rhythm as _rhythm
+from shoulder_pin.posture.pose import Posture
 
 __all__ = ["ShoulderModel", "load_model"]
 
@@ -88,7 +88,7 @@ class ShoulderModel(Model):
         return [np.array(p) for p in _paths.compute_paths(self, posture, mode).points]
 
     def muscle_lengths(self, posture: Posture, mode: str = "opensim") -> np.ndarray:
-        """Muscle–tendon lengths (n_muscles,) [m] in ``muscle_names`` order (:func:`~shoulder_pin.muscles.muscle_state`:
+        """Muscle–tendon lengths (n_muscles,) [m] in ``muscle_names`` order (:func:`~shoulder_pin.muscles.state.muscle_state`:
         one compiled pass per posture, shared with :meth:`moment_arms` and :meth:`muscle_capacity`)."""
         return _muscles.muscle_state(self, posture, mode).lengths.copy()
 
@@ -105,7 +105,7 @@ class ShoulderModel(Model):
 
     def muscle_capacity(self, posture: Posture, passive: str = "off",
                         mode: str = "opensim") -> tuple[np.ndarray, np.ndarray]:
-        """``(F_act, F_pas)`` [N] so that a muscle's force is ``a·F_act + F_pas`` (see :mod:`shoulder_pin.hill`).
+        """``(F_act, F_pas)`` [N] so that a muscle's force is ``a·F_act + F_pas`` (see :mod:`shoulder_pin.muscles.hill`).
 
         ``passive`` defaults to "off", the statics' default (it was "equilibrium", which solves the
         fibre–tendon equilibrium in numpy: 8.6 ms a call); "rigid" and "equilibrium" as in the statics.

@@ -20,8 +20,8 @@ Multipliers follow ProxSuite's convention ``Hx + g + Aᵀy + Cᵀz + z_box = 0``
 """
 
 from shoulder_pin.solvers.generic import available_solvers, solve_qp
-from shoulder_pin.solvers.parametric import ContinuationResult, RhsContinuation
 from shoulder_pin.solvers.linear import LP_TOL, largest_feasible_scale, solve_lp, solve_lp_problem, solve_minmax
+from shoulder_pin.solvers.parametric import ContinuationResult, RhsContinuation
 from shoulder_pin.solvers.problem import STATUSES, QPProblem, QPResult, kkt_residuals
 from shoulder_pin.solvers.proxqp import DENSE_BACKENDS, HESSIAN_TYPES, ProxQPOptions, ProxQPSolver
 

@@ -62,10 +62,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 from proxsuite import proxqp
-from shoulder_pin.solvers.linear import solve_lp_problem
-from shoulder_pin.solvers.problem import FloatArray, QPProblem, QPResult
 
 from shoulder_pin.errors import SolverError
+from shoulder_pin.solvers.linear import solve_lp_problem
+from shoulder_pin.solvers.problem import FloatArray, QPProblem, QPResult
 
 __all__ = [
     "DENSE_BACKENDS",

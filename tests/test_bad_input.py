@@ -10,15 +10,15 @@ from hypothesis import strategies as st
 from shoulder_pin import HandLoad, PointForce, Wrench, solve
 from shoulder_pin.cli import main
 from shoulder_pin.errors import PostureError, ShoulderPinError
-from shoulder_pin.loads import LoadError, generalized_force
-from shoulder_pin.posture import (
+from shoulder_pin.posture.pose import (
     forward_kinematics,
     posture_from_q,
     posture_from_revolute,
     posture_from_rotations,
 )
-from shoulder_pin.rhythm import rhythm_posture
-from shoulder_pin.rotations import as_rotation_matrix, check_rotation, matrix_from_euler
+from shoulder_pin.posture.rhythm import rhythm_posture
+from shoulder_pin.posture.rotations import as_rotation_matrix, check_rotation, matrix_from_euler
+from shoulder_pin.statics.loads import LoadError, generalized_force
 
 I3 = np.eye(3)
 

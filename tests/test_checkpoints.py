@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from shoulder_pin.cli import main
-from shoulder_pin.study import CheckpointWarning, StudyError, run_olo_study
+from shoulder_pin.olo.study import CheckpointWarning, StudyError, run_olo_study
 
 ELEVATIONS = (30.0, 40.0, 50.0)
 MASSES = (1.0, 2.0)
@@ -271,12 +271,12 @@ def test_worker_initializer_asks_for_sigkill_and_checks_its_parent():
 #: (the results are those of the real command: only the timing changes)
 SLOW_CLI = """
 import sys, time
-import shoulder_pin.study as study
+import shoulder_pin.olo.study as study
 _task = study._sweep_task
 def _sweep_task(args):
     time.sleep(float(sys.argv[1]))
     return _task(args)
-_sweep_task.__module__, _sweep_task.__qualname__ = "shoulder_pin.study", "_sweep_task"
+_sweep_task.__module__, _sweep_task.__qualname__ = "shoulder_pin.olo.study", "_sweep_task"
 study._sweep_task = _sweep_task
 from shoulder_pin.cli import main
 sys.exit(main(sys.argv[2:]))

@@ -16,36 +16,36 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+
+import shoulder_pin as sp
+from shoulder_pin.bench import trajectory
+from shoulder_pin.kernels import arms as karms
+from shoulder_pin.kernels.gh import gh_coordinates as gh_kernel
+from shoulder_pin.model.frozen import BODIES, JOINT_CHILD_BODY
+from shoulder_pin.muscles.hill import fibre_state, hill_parameters, muscle_capacity
+from shoulder_pin.paths.arms import moment_arms_from_paths
+from shoulder_pin.paths.assemble import compute_paths, gh_coordinates, path_workspace
+from shoulder_pin.posture.pose import (
+    _axis_rotation,
+    forward_kinematics,
+    opensim_gh_coordinates,
+)
+from shoulder_pin.realtime.solver import RealtimeSolver
 from shoulder_pin.solvers import QPProblem, solve_qp
 from shoulder_pin.solvers.active_set import (
     active_set_from_multipliers,
     solve_with_active_set,
 )
-
-import shoulder_pin as sp
-from shoulder_pin.bench import trajectory
-from shoulder_pin.hill import fibre_state, hill_parameters, muscle_capacity
-from shoulder_pin.kernels import arms as karms
-from shoulder_pin.kernels.gh import gh_coordinates as gh_kernel
-from shoulder_pin.loads import HandLoad, PointForce, Wrench, generalized_force
-from shoulder_pin.model import BODIES, JOINT_CHILD_BODY
-from shoulder_pin.moment_arms import moment_arms_from_paths
-from shoulder_pin.paths import compute_paths, gh_coordinates, path_workspace
-from shoulder_pin.posture import (
-    _axis_rotation,
-    forward_kinematics,
-    opensim_gh_coordinates,
-)
-from shoulder_pin.realtime import RealtimeSolver
-from shoulder_pin.realtime_problem import RealtimeProblem
 from shoulder_pin.statics import (
     PROXQP_DEFAULTS,
     StaticsOptions,
-    muscle_subtree_forces,
     build_problem,
     build_problem_reference,
+    muscle_subtree_forces,
     solve,
 )
+from shoulder_pin.statics.layout import RealtimeProblem
+from shoulder_pin.statics.loads import HandLoad, PointForce, Wrench, generalized_force
 
 EPS = np.finfo(float).eps
 #: the real-time solver and solve() solve the same strictly convex QP to eps_abs = 1e-9 (tests/test_realtime.py)
@@ -622,7 +622,7 @@ def test_parallel_path_kernel_equals_serial_to_the_bit(model, postures):
     """The muscles on numba's threads (assemble_paths_parallel) give the serial kernel's paths, lengths,
     tape and extra point forces exactly: each muscle only touches its own rows."""
     from shoulder_pin.kernels.workspace import PathWorkspace, parallel_available
-    from shoulder_pin.paths import _body_frames, path_plan
+    from shoulder_pin.paths.assemble import _body_frames, path_plan
 
     if not parallel_available():
         pytest.skip("no thread-safe numba threading layer or a single thread")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shoulder_pin.errors import UnknownNameError
-from shoulder_pin.hill import (
+from shoulder_pin.muscles.hill import (
     SPECIFIC_TENSION_PA,
     active_force_length,
     fibre_state,

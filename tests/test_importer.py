@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from conftest import SETH_OSIM
 
 from shoulder_pin import import_osim
 from shoulder_pin.errors import ModelFileError
-from shoulder_pin.model import default_model_files
-
-from conftest import SETH_OSIM
+from shoulder_pin.model.frozen import default_model_files
 
 needs_reference = pytest.mark.skipif(not SETH_OSIM.is_file(), reason="../shared/reference is not present")
 

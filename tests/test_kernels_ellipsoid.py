@@ -16,15 +16,15 @@ import numpy as np
 import pytest
 from scipy.special import ellipe, ellipeinc
 
-from shoulder_pin import paths
 from shoulder_pin.bench import trajectory
 from shoulder_pin.kernels import wrap_ellipsoid as K
-from shoulder_pin.wrap_ellipsoid import ellipsoid_core
-from shoulder_pin.wrapping import INSIDE, MANDATORY, NO_WRAP, _parse_quadrant
+from shoulder_pin.paths import assemble as paths
+from shoulder_pin.paths.reference.wrap_ellipsoid import ellipsoid_core
+from shoulder_pin.paths.reference.wrapping import INSIDE, MANDATORY, NO_WRAP, _parse_quadrant
 
 TOL = 1e-12  # [m], t1, t2 and arc
 QUADRANTS = ("all", "+x", "-x", "+y", "-y", "+z", "-z")
-_MU_MIN, _MU_MAX = 0.7073, 0.9  # the hybrid method's thresholds (shoulder_pin.wrap_ellipsoid)
+_MU_MIN, _MU_MAX = 0.7073, 0.9  # the hybrid method's thresholds (shoulder_pin.paths.reference.wrap_ellipsoid)
 
 
 def _reference(p, s, radii, axis, sign, method):
@@ -292,7 +292,7 @@ def test_library_segments_match_reference(library_segments):
 # 444 in the kernel), none among the library's segments (no fallback in either). Such rows are allowed,
 # few and each checked to flip under a one-ulp change (_roundoff_decided); all others must agree to TOL.
 def test_geodesic_random_segments_match_reference(random_rows, monkeypatch):
-    import shoulder_pin.wrap_ellipsoid as W
+    import shoulder_pin.paths.reference.wrap_ellipsoid as W
 
     rows, refs, newton = [], [], []
     original = W._geodesic

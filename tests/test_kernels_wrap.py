@@ -1,8 +1,8 @@
-"""The compiled sphere / cylinder wrap kernels against the numpy reference (shoulder_pin.wrapping).
+"""The compiled sphere / cylinder wrap kernels against the numpy reference (shoulder_pin.paths.reference.wrapping).
 
 Each kernel call (one segment) is compared with the reference's result for the same row: OpenSim's
 return code exactly; t1, t2, the arc length and the cylinder's signed sweep (the sphere's far-side flag)
-to 1e-12 m (rad). Reference rows are computed in batches, as :func:`shoulder_pin.paths._wrap_rows`
+to 1e-12 m (rad). Reference rows are computed in batches, as :func:`shoulder_pin.paths.assemble._wrap_rows`
 calls them (every operation of the reference is row by row, so a row does not depend on its batch).
 
 Round-off floor. The kernels form every sum in numpy's order, and their sqrt / sin / cos / hypot are
@@ -30,10 +30,10 @@ import math
 import numpy as np
 import pytest
 
-from shoulder_pin import paths as PATHS
-from shoulder_pin import wrapping as W
 from shoulder_pin.bench import trajectory
 from shoulder_pin.kernels import wrap_sphere_cylinder as K
+from shoulder_pin.paths import assemble as PATHS
+from shoulder_pin.paths.reference import wrapping as W
 
 QUADRANTS = ("all", "+x", "-x", "+y", "-y", "+z", "-z", "x", "Y")
 METHODS = {"opensim": K.OPENSIM, "iterated": K.ITERATED, "geodesic": K.GEODESIC}

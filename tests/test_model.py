@@ -43,10 +43,12 @@ def test_body_mass_overridable_and_validated():
 
 def test_source_joint_centres(model):
     # SC from the sternoclavicular offset, AC from the point constraint, GH from the GlenoHumeral offset
-    np.testing.assert_allclose(model.joints["sc"].centre_in_parent, [0.006324976528009351, 0.006930043409770531, 0.025464431687451307])
+    np.testing.assert_allclose(model.joints["sc"].centre_in_parent,
+                               [0.006324976528009351, 0.006930043409770531, 0.025464431687451307])
     np.testing.assert_allclose(model.joints["ac"].centre_in_parent, [-0.02924, 0.02024, 0.12005])
     np.testing.assert_allclose(model.joints["ac"].centre_in_child, [-0.01357, 0.00011, -0.01523])
-    np.testing.assert_allclose(model.joints["gh"].centre_in_parent, [-0.0095499447834722345, -0.034001364113029092, 0.008996821850851211])
+    np.testing.assert_allclose(model.joints["gh"].centre_in_parent,
+                               [-0.0095499447834722345, -0.034001364113029092, 0.008996821850851211])
 
 
 def test_spherical_model_has_three_balls(model):
@@ -79,7 +81,7 @@ def test_missing_file():
 
 
 def _copy_model(tmp_path):
-    from shoulder_pin.model import default_model_files
+    from shoulder_pin.model.frozen import default_model_files
 
     urdf, yaml_file = default_model_files()
     shutil.copy(urdf, tmp_path / "shoulder.urdf")

@@ -12,9 +12,9 @@ import pytest
 
 import shoulder_pin as sp
 from shoulder_pin.errors import ModelFileError
-from shoulder_pin.io.osim_reader import read_osim
-from shoulder_pin.io.urdf_check import check_urdf, read_urdf
-from shoulder_pin.model import default_model_files
+from shoulder_pin.model.frozen import default_model_files
+from shoulder_pin.model.io.osim_reader import read_osim
+from shoulder_pin.model.io.urdf_check import check_urdf, read_urdf
 
 HUMERUS_ORIGIN = '<origin xyz="0.018059994846920106 -0.14010038452973017 -0.012749884499947897" rpy="0 0 0"/>'
 THORAX_ORIGIN = '<origin xyz="-0.059099856018640096 -0.1486010070303539 0" rpy="0 0 0"/>'

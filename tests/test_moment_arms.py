@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from shoulder_pin.hill import muscle_capacity
-from shoulder_pin.moment_arms import moment_arms
-from shoulder_pin.paths import compute_paths
-from shoulder_pin.posture import anatomical_axes
-from shoulder_pin.rhythm import _DSEM
+from shoulder_pin.muscles.hill import muscle_capacity
+from shoulder_pin.paths.arms import moment_arms
+from shoulder_pin.paths.assemble import compute_paths
+from shoulder_pin.posture.pose import anatomical_axes
+from shoulder_pin.posture.rhythm import _DSEM
 
 FD_STEP = 1e-6  # [rad]
 #: In the default "opensim" path mode the moment arms equal −dL/dq for every muscle: straight,
@@ -60,7 +60,7 @@ def test_two_wrap_paths_off_the_rhythm_equal_finite_differences(model):
 def test_extra_forces_only_where_the_length_mixes_passes(model, postures):
     """The reverse pass's point forces belong to the two-wrap muscles (opensim mode) and to none in the
     "shortest" mode, whose lengths are envelopes; the numpy engine gets the same moment arms."""
-    from shoulder_pin.moment_arms import moment_arms_from_paths
+    from shoulder_pin.paths.arms import moment_arms_from_paths
 
     p = postures[2]
     paths = compute_paths(model, p)
@@ -81,7 +81,7 @@ def test_moment_arms_equal_finite_differences_shortest_mode_all_muscles(model, p
 
 def test_model_facade_matches_stage_functions(model, postures):
     p = postures[0]
-    # the model API runs lengths and moment arms in one compiled pass (shoulder_pin.muscles): round-off
+    # the model API runs lengths and moment arms in one compiled pass (shoulder_pin.muscles.state): round-off
     np.testing.assert_allclose(model.muscle_lengths(p), compute_paths(model, p).lengths, rtol=0, atol=1e-15)
     np.testing.assert_allclose(model.moment_arms(p), moment_arms(model, p), rtol=0, atol=1e-14)
     np.testing.assert_allclose(model.moment_arms(p, include_forearm=True), moment_arms(model, p, include_forearm=True),
@@ -136,7 +136,7 @@ def test_v6_axial_rotation_moment_arms(model, elevation):
 
 
 def test_joint_angle_moment_arms_equal_finite_differences(model, postures):
-    from shoulder_pin.posture import posture_from_revolute
+    from shoulder_pin.posture.pose import posture_from_revolute
 
     idx = np.arange(model.n_muscles)
     p = postures[1]

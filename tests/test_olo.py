@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoulder_pin.loads import PointForce
-from shoulder_pin.olo import load_frame, optimal_load_orientation, orientation_sweep, training_comparison
-from shoulder_pin.olo_report import olo_report
+from shoulder_pin.olo.report import olo_report
+from shoulder_pin.olo.study import StudyError, run_olo_study
+from shoulder_pin.olo.sweeps import load_frame, optimal_load_orientation, orientation_sweep, training_comparison
 from shoulder_pin.statics import solve
-from shoulder_pin.study import StudyError, run_olo_study
+from shoulder_pin.statics.loads import PointForce
 
 #: sweep solves warm-started with eps_abs = 1e-9 against cold solves of the same QP (strictly convex)
 SWEEP_TOL = 1e-6

@@ -8,7 +8,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from shoulder_pin.errors import ShoulderPinError
-from shoulder_pin.olo_curves import (
+from shoulder_pin.olo.curves import (
     OLOError,
     circular_mean_deg,
     circular_moving_average,

@@ -68,7 +68,7 @@ def _shoulder_elv_moment_arms(model, posture):
     R_gh = Rot(a1, q1) Rot(a2, q2) Rot(a3, q3), so a change of q2 alone turns the humerus about
     Rot(a3, q3)ᵀ a2 in its own frame; the GH rows of ``moment_arms`` are per unit of that angular velocity.
     """
-    from shoulder_pin.posture import _axis_rotation, opensim_gh_coordinates
+    from shoulder_pin.posture.pose import _axis_rotation, opensim_gh_coordinates
 
     q, _ = opensim_gh_coordinates(model, posture)
     a2, a3 = (np.asarray(a, float) for a in model.coordinates["shoulder_elv"]["axes"][1:])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoulder_pin.paths import _compute_paths, compute_paths
+from shoulder_pin.paths.assemble import _compute_paths, compute_paths
 
 #: muscles with two wrap objects: OpenSim iterates their wraps and keeps stale tangent-point locations
 TWO_WRAP = ("TeresMajor", "Infraspinatus_I", "Infraspinatus_S", "Subscapularis_S", "Subscapularis_M",

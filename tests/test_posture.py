@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import assert_points_close
 from scipy.spatial.transform import Rotation
 
 from shoulder_pin.errors import PostureError, UnknownNameError
-from shoulder_pin.posture import posture_from_q, posture_from_revolute
-
-from conftest import assert_points_close
+from shoulder_pin.posture.pose import posture_from_q, posture_from_revolute
 
 BODIES = ("clavicle", "scapula", "humerus", "ulna", "radius", "hand")
 
@@ -76,7 +75,7 @@ def test_revolute_model_matches_spherical(model):
 
 def test_isb_frames_are_anatomical(model):
     # at the rest posture the thorax ISB Y is up, the scapula ISB X points forward, the humerus Y up
-    from shoulder_pin.posture import anatomical_axes
+    from shoulder_pin.posture.pose import anatomical_axes
 
     axes = anatomical_axes(model)
     assert axes["thorax"][:, 1] @ [0, 1, 0] > 0.98

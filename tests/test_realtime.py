@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoulder_pin.loads import HandLoad
-from shoulder_pin.realtime import RealtimeSolver, solve_batch
+from shoulder_pin.realtime.solver import RealtimeSolver, solve_batch
 from shoulder_pin.statics import solve
+from shoulder_pin.statics.loads import HandLoad
 
 #: both paths solve the same strictly convex QP to eps_abs = 1e-9 (warm vs cold start)
 SAME_TOL = 1e-6

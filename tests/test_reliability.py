@@ -19,13 +19,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
+
+import shoulder_pin as sp
+from shoulder_pin.paths.assemble import compute_paths
 from shoulder_pin.solvers.active_set import (
     ActiveSetWorkspace,
     solve_active_set_iterating,
 )
-
-import shoulder_pin as sp
-from shoulder_pin.paths import compute_paths
 from shoulder_pin.statics.driver import ACTIVE_SET_TOL
 
 SAME_TOL = 1e-8

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shoulder_pin.errors import PostureError
-from shoulder_pin.rhythm import CLOSURE_TOL_M, regression_angles, rhythm_posture
+from shoulder_pin.posture.rhythm import CLOSURE_TOL_M, regression_angles, rhythm_posture
 
 SCAPULAR_PLANE = 30.0
 

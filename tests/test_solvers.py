@@ -15,6 +15,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from qp_problems import (
+    INEQUALITIES,
+    INFEASIBLE_QPS,
+    KNOWN_QPS,
+    SHOULDER_LIKE,
+    complementarity_bound,
+    objective_tolerance,
+    shoulder_shaped_problem,
+    x_tolerance,
+)
 
 import shoulder_pin.solvers as solvers
 from shoulder_pin.errors import SolverError
@@ -30,16 +40,6 @@ from shoulder_pin.solvers import (
     solve_lp,
     solve_minmax,
     solve_qp,
-)
-from qp_problems import (
-    INFEASIBLE_QPS,
-    INEQUALITIES,
-    KNOWN_QPS,
-    SHOULDER_LIKE,
-    complementarity_bound,
-    objective_tolerance,
-    shoulder_shaped_problem,
-    x_tolerance,
 )
 
 #: The solver tolerance every test tolerance derives from (ProxSuite eps_abs = duality-gap eps).

@@ -39,13 +39,13 @@ from hypothesis import strategies as st
 
 from shoulder_pin import statics
 from shoulder_pin.errors import ShoulderPinError, UnknownNameError
-from shoulder_pin.glenoid import GH_CONES, glenoid_axes
-from shoulder_pin.hill import hill_parameters
-from shoulder_pin.loads import HandLoad, LoadError, PointForce, Wrench
-from shoulder_pin.moment_arms import moment_arms
-from shoulder_pin.posture import forward_kinematics
+from shoulder_pin.muscles.hill import hill_parameters
+from shoulder_pin.paths.arms import moment_arms
+from shoulder_pin.posture.pose import forward_kinematics
 from shoulder_pin.solvers import QPProblem, kkt_residuals, solve_lp, solve_qp
 from shoulder_pin.statics import StaticsOptions, build_problem, solve, solve_problem
+from shoulder_pin.statics.glenoid import GH_CONES, glenoid_axes
+from shoulder_pin.statics.loads import HandLoad, LoadError, PointForce, Wrench
 
 EPS = statics.PROXQP_DEFAULTS["eps_abs"]
 RESIDUAL_TOL = 1e-6  # N·m, StaticSolution's contract

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoulder_pin.loads import HandLoad
 from shoulder_pin.statics import solve
-from shoulder_pin.trajectory import solve_trajectory
+from shoulder_pin.statics.loads import HandLoad
+from shoulder_pin.statics.trajectory import solve_trajectory
 
 #: ProxSuite eps_abs = 1e-9 on the equilibrium rows; activations of a strictly convex QP then agree to
 #: about eps / (smallest curvature · moment arm) — 1e-6 leaves room for changes of the active set
@@ -36,7 +36,7 @@ def test_per_pose_loads(model):
 
 
 def test_timed_trajectory_adds_inertia(model):
-    from shoulder_pin.trajectory import trajectory_rates
+    from shoulder_pin.statics.trajectory import trajectory_rates
 
     els = np.linspace(30.0, 90.0, 7)
     postures = [model.rhythm_posture(e, 30) for e in els]

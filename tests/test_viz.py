@@ -11,15 +11,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REFERENCE, assert_points_close
 
 from shoulder_pin.errors import ModelFileError, ShoulderPinError
-from shoulder_pin.loads import HandLoad
-from shoulder_pin.paths import compute_paths
+from shoulder_pin.paths.assemble import compute_paths
 from shoulder_pin.statics import solve
+from shoulder_pin.statics.loads import HandLoad
 from shoulder_pin.viz import colors, meshes, overlays, scene, shapes
 from shoulder_pin.viz.meshes import MeshFileError, TriMesh
-
-from conftest import REFERENCE, assert_points_close
 
 SETH_GEOMETRY = REFERENCE / "seth2019-thoracoscapular" / "geometry"
 CHROMIUM = Path("/usr/bin/chromium")
@@ -167,7 +166,7 @@ def test_obstacle_meshes_lie_on_their_surfaces(model):
 
 
 def test_glenoid_cone_opens_laterally_with_the_cone_ratios(model):
-    from shoulder_pin.glenoid import GH_CONES, glenoid_axes
+    from shoulder_pin.statics.glenoid import GH_CONES, glenoid_axes
 
     item = scene.glenoid_cone_item(model, "kian2019", length=0.05)
     n, s, a = glenoid_axes().T
@@ -208,7 +207,7 @@ def test_posture_items_colour_by_activation(model, posture, solution):
 
 
 def test_gh_force_arrow_ends_at_the_gh_centre_inside_the_cone(model, posture, solution):
-    from shoulder_pin.glenoid import GH_CONES, glenoid_axes
+    from shoulder_pin.statics.glenoid import GH_CONES, glenoid_axes
 
     arrow = overlays.posture_items(model, posture, solution)["gh_force"].mesh.vertices
     gh = model.landmark(posture, "gu")
@@ -222,7 +221,7 @@ def test_gh_force_arrow_ends_at_the_gh_centre_inside_the_cone(model, posture, so
 
 
 def test_olo_arrows_from_a_sweep_and_a_cluster(model, posture):
-    from shoulder_pin.olo import olo_cluster, optimal_load_orientation, orientation_sweep
+    from shoulder_pin.olo.sweeps import olo_cluster, optimal_load_orientation, orientation_sweep
 
     sweep = orientation_sweep(model, posture, 1.0, 10.0)
     res = optimal_load_orientation(sweep, "DLTa", model)
@@ -611,7 +610,7 @@ def _assert_scene_drawn(img: np.ndarray, sol, min_bone: int) -> None:
 @pytest.mark.browser
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium is not installed")
 def test_browser_renders_bones_muscles_and_the_olo_arrow(viewer, model, posture, solution, tmp_path):
-    from shoulder_pin.olo import optimal_load_orientation, orientation_sweep
+    from shoulder_pin.olo.sweeps import optimal_load_orientation, orientation_sweep
 
     viewer.show(posture, solution, loads=[HandLoad(3.0)], frame_camera=True)
     legend = _render(viewer, tmp_path, "legend")
@@ -623,8 +622,10 @@ def test_browser_renders_bones_muscles_and_the_olo_arrow(viewer, model, posture,
     viewer.show(posture, solution, olo=(sweep, optimal_load_orientation(sweep, "DLTa", model)),
                 loads=[HandLoad(3.0)], muscle="DLTa")
     with_olo = _render(viewer, tmp_path, "olo")
-    magenta = lambda img: int(np.sum((img[..., 0] > 0.45) & (img[..., 2] > 0.45) & (img[..., 1] < 0.2)
-                                     & (np.abs(img[..., 0] - img[..., 2]) < 0.15)))  # noqa: E731
+    def magenta(img):
+        return int(np.sum((img[..., 0] > 0.45) & (img[..., 2] > 0.45) & (img[..., 1] < 0.2)
+                          & (np.abs(img[..., 0] - img[..., 2]) < 0.15)))
+
     assert magenta(with_olo) > 300 and magenta(plain) < 30, (magenta(with_olo), magenta(plain))
     viewer.show(posture, None)
     grey = _render(viewer, tmp_path, "grey")
@@ -663,7 +664,7 @@ def test_browser_renders_the_live_server(viewer, model, posture, solution, tmp_p
 
 
 def test_olo_arrow_draws_the_phi_zero_reference(model):
-    from shoulder_pin.olo import orientation_sweep
+    from shoulder_pin.olo.sweeps import orientation_sweep
     from shoulder_pin.viz import overlays
 
     p = model.rhythm_posture(60, 30)

@@ -15,7 +15,7 @@ import pytest
 
 from shoulder_pin.kernels import wrap_ellipsoid as K
 from shoulder_pin.kernels.wrap_ellipsoid_gradient import ellipsoid_wrap_gradient
-from shoulder_pin.wrapping import MANDATORY, _parse_quadrant
+from shoulder_pin.paths.reference.wrapping import MANDATORY, _parse_quadrant
 
 STEPS = (1e-6, 3e-7, 1e-7)  # [m] difference steps; truncation <= 1e-11, round-off <= 1e-8 (unit-size gradient)
 TOL = 1e-7  # [m/m]
@@ -80,8 +80,8 @@ def ellipsoids(model):
 @pytest.fixture(scope="module")
 def model_segments(model):
     """The wrapped segments (ellipsoid frame) of the single-ellipsoid muscles at 12 random postures."""
-    from shoulder_pin.model import BODIES
-    from shoulder_pin.paths import compute_paths
+    from shoulder_pin.model.frozen import BODIES
+    from shoulder_pin.paths.assemble import compute_paths
 
     rng = np.random.default_rng(5)
     rows = []

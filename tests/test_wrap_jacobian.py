@@ -22,7 +22,7 @@ from shoulder_pin.kernels.wrap_jacobian import (
     jacobian_vjp,
     sphere_wrap_vjp,
 )
-from shoulder_pin.wrapping import MANDATORY, WRAPPED
+from shoulder_pin.paths.reference.wrapping import MANDATORY, WRAPPED
 
 STEPS = (1e-6, 1e-7)  # [m]
 SMOOTH = 1e-6  # the two differences agree: no jump or kink within the step

@@ -1,4 +1,4 @@
-"""Tests of shoulder_pin.wrapping (pure geometry; OpenSim comparisons are marked ``opensim``)."""
+"""Tests of shoulder_pin.paths.reference.wrapping (pure geometry; OpenSim comparisons are marked ``opensim``)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from shoulder_pin import wrapping as W
 from shoulder_pin.errors import WrappingError
+from shoulder_pin.paths.reference import wrapping as W
 
 THORAX = (0.0740668, 0.169952, 0.0704834)  # Seth 2019 'Thorax' radii [m]
 DELTSCA = (0.0403287, 0.0906472, 0.0300459)
@@ -236,7 +236,9 @@ def test_envelope_sphere_cylinder_exact():
     assert _envelope_error(lambda a, b: W.wrap_sphere(a, b, 0.0245), p, s).max() < 1e-6
     p, s = _pairs("cylinder", (0.0126, 0.0857), 100, 7)
     for q in ("all", "-y"):
-        fn = lambda a, b: W.wrap_cylinder(a, b, 0.0126, 0.0857, q, long_wrap_rule="geometric")  # noqa: E731
+        def fn(a, b, q=q):
+            return W.wrap_cylinder(a, b, 0.0126, 0.0857, q, long_wrap_rule="geometric")
+
         assert _envelope_error(fn, p, s).max() < 1e-6
 
 
@@ -332,7 +334,8 @@ def test_degenerate_geometry_never_nan():
             assert np.isfinite(x).all()
     # line through the centre: any plane gives the same length
     b = W.wrap_sphere(p[:1], s[:1], r)
-    assert b.total_length(p[:1], s[:1])[0] == pytest.approx(2 * np.sqrt(0.05 ** 2 - r * r) + r * (np.pi - 2 * np.arccos(r / 0.05)))
+    expected = 2 * np.sqrt(0.05 ** 2 - r * r) + r * (np.pi - 2 * np.arccos(r / 0.05))
+    assert b.total_length(p[:1], s[:1])[0] == pytest.approx(expected)
 
 
 def test_zero_coordinate_special_case():

@@ -1,4 +1,4 @@
-"""Compare shoulder_pin.wrapping with OpenSim 4.6's GeometryPath lengths.
+"""Compare shoulder_pin.paths.reference.wrapping with OpenSim 4.6's GeometryPath lengths.
 
 Builds tiny OpenSim models: two bodies on free joints carry the path points ``p`` and ``s`` (so
 points move by setting coordinates, without rebuilding), a one-wrap-object path (a ``PathSpring``'s
@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-from shoulder_pin import wrapping as W  # noqa: E402
+from shoulder_pin.paths.reference import wrapping as W  # noqa: E402
 
 REFERENCE = pathlib.Path("/work/shared/reference/seth2019-thoracoscapular/tables/wrap_objects.csv")
 
@@ -181,7 +181,7 @@ def compare(kind, dims, quadrant, n, rng, method="hybrid", label=None, gap=(0.00
     wm = wr & (np.abs(Lm - straight) > 1e-12)
     label = label or f"{kind} {dims} q={quadrant} {method}"
     if split_mirrored and quadrant != "all":
-        from shoulder_pin.wrap_ellipsoid import ellipsoid_core
+        from shoulder_pin.paths.reference.wrap_ellipsoid import ellipsoid_core
 
         ax, sg = W._parse_quadrant(quadrant)
         mir = ellipsoid_core(p, s, np.asarray(dims, float), ax, sg, method, "straight", True)["mirrored"]

@@ -6,7 +6,7 @@ and import without meshcat; :class:`ShoulderViewer` needs it and says how to ins
 
     import shoulder_pin as sp
     from shoulder_pin.viz import ShoulderViewer
-    from shoulder_pin.loads import HandLoad
+    from shoulder_pin.statics.loads import HandLoad
     from shoulder_pin.statics import solve
 
     model = sp.load_model()

@@ -83,8 +83,8 @@ def _solve(model: Any, postures: Sequence[Any], loads: list, skip: bool) -> list
 
 
 def _run(args: argparse.Namespace) -> int:
-    from shoulder_pin.loads import HandLoad
     from shoulder_pin.shoulder import load_model
+    from shoulder_pin.statics.loads import HandLoad
     from shoulder_pin.viz.viewer import ShoulderViewer
 
     if args.elevation is None and not args.trajectory:
@@ -100,7 +100,7 @@ def _run(args: argparse.Namespace) -> int:
     solutions = _solve(model, postures, loads, args.no_solve)
     olo: Any = None
     if args.olo:
-        from shoulder_pin.olo import olo_cluster, optimal_load_orientation, orientation_sweep
+        from shoulder_pin.olo.sweeps import olo_cluster, optimal_load_orientation, orientation_sweep
 
         if args.trajectory:
             olo = olo_cluster(model, postures, args.muscle, masses=[args.olo_mass], x=els, step_deg=args.olo_step)

@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from shoulder_pin.model import BODIES, Model, Obstacle
+from shoulder_pin.model.frozen import BODIES, Model, Obstacle
 from shoulder_pin.viz import colors
 from shoulder_pin.viz.meshes import TriMesh
 from shoulder_pin.viz.scene import SceneItem
@@ -34,7 +34,7 @@ class OLOArrow:
     """An optimal-load-orientation arrow: a unit ``direction`` at ``origin`` (thorax frame [m]).
 
     ``long_axis`` (optional): the humerus long axis, normal to the plane of load orientations, drawn as a ring.
-    ``reference`` (optional): the φ = 0 direction on that ring (see :mod:`shoulder_pin.olo`), drawn as a
+    ``reference`` (optional): the φ = 0 direction on that ring (see :mod:`shoulder_pin.olo.sweeps`), drawn as a
     short dark spoke; φ grows right-handed about ``long_axis``.
     """
 
@@ -59,8 +59,8 @@ def _surface_residual(ob: Obstacle, x: np.ndarray) -> float:
 
 def _arc(model: Model, muscle: int, paths: Any, pts: np.ndarray, j: int, n_points: int) -> np.ndarray | None:
     """Surface polyline of the arc pts[j] → pts[j+1], or None when it cannot be matched to an obstacle."""
-    from shoulder_pin.paths import path_plan
-    from shoulder_pin.wrapping import surface_path
+    from shoulder_pin.paths.assemble import path_plan
+    from shoulder_pin.paths.reference.wrapping import surface_path
 
     if j == 0 or j + 2 >= len(pts):
         return None
@@ -93,7 +93,7 @@ def _arc(model: Model, muscle: int, paths: Any, pts: np.ndarray, j: int, n_point
 def muscle_polylines(model: Model, paths: Any, arc_points: int = 12) -> list[np.ndarray]:
     """Per muscle a (k, 3) polyline [m, thorax frame]: the path with its wrap arcs drawn on the obstacles.
 
-    ``paths`` is a :class:`shoulder_pin.paths.MusclePaths`; arcs whose obstacle cannot be matched are drawn
+    ``paths`` is a :class:`shoulder_pin.paths.assemble.MusclePaths`; arcs whose obstacle cannot be matched are drawn
     as the straight chord between the tangent points.
     """
     latest = getattr(paths, "points_latest", ()) or paths.points
@@ -120,9 +120,9 @@ def posture_items(model: Any, posture: Any, solution: Any = None, olo: Any = Non
       its tip at the GH centre;
     * ``olo/<k>``: OLO arrows (see :func:`olo_arrows`).
     """
-    from shoulder_pin.loads import applied_forces
-    from shoulder_pin.paths import compute_paths
-    from shoulder_pin.posture import forward_kinematics
+    from shoulder_pin.paths.assemble import compute_paths
+    from shoulder_pin.posture.pose import forward_kinematics
+    from shoulder_pin.statics.loads import applied_forces
 
     paths = compute_paths(model, posture)
     ok = solution is not None and bool(getattr(solution, "ok", True))
@@ -166,10 +166,10 @@ REFERENCE_COLOR = (0.15, 0.15, 0.15)
 def olo_arrows(olo: Any) -> list[OLOArrow]:
     """Normalize the ``olo=`` argument of the viewer to a list of :class:`OLOArrow`.
 
-    Accepted: None; an :class:`OLOArrow` or a sequence of them; an :class:`shoulder_pin.olo.OLOCluster`
+    Accepted: None; an :class:`OLOArrow` or a sequence of them; an :class:`shoulder_pin.olo.sweeps.OLOCluster`
     (one arrow per posture with a valid OLO); a pair ``(OrientationSweep, OLOResult or OLO angle [deg])``.
     """
-    from shoulder_pin.olo import OLOCluster, OrientationSweep, load_directions
+    from shoulder_pin.olo.sweeps import OLOCluster, OrientationSweep, load_directions
 
     if olo is None:
         return []

@@ -14,7 +14,7 @@ Bones from landmarks (the default when no meshes are given), each in its body fr
 * clavicle: capsule from ``sc`` to ``acc``;
 * scapula: triangular plate ``aa``–``ts``–``ai``, the acromion (capsule from the scapula's AC point
   ``ac`` to ``aa``), the glenoid (an elliptic disc 39 × 29 mm, Iannotti et al. 1992, normal to the
-  glenoid axis of :func:`shoulder_pin.glenoid.glenoid_axes`, one humeral-head radius from the GH centre)
+  glenoid axis of :func:`shoulder_pin.statics.glenoid.glenoid_axes`, one humeral-head radius from the GH centre)
   and its neck (capsule glenoid → mid(``aa``, ``ai``));
 * humerus: capsule from the GH centre (``gu``) to ``centelbow``, head sphere, epicondyle bar ``EpL``–``EpM``;
 * ulna, radius: capsules from the body origin (elbow / proximal radius) to the wrist (hand origin, at
@@ -29,12 +29,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from shoulder_pin.errors import UnknownNameError
-from shoulder_pin.glenoid import GH_CONES, glenoid_axes
-from shoulder_pin.model import BODIES, Model, Obstacle
+from shoulder_pin.model.frozen import BODIES, Model, Obstacle
+from shoulder_pin.statics.glenoid import GH_CONES, glenoid_axes
 from shoulder_pin.viz import colors
 from shoulder_pin.viz.meshes import TriMesh, merge_meshes
-from shoulder_pin.viz.shapes import (capsule_mesh, cone_mesh, cylinder_mesh, ellipsoid_mesh, orthonormal_frame,
-                                     plate_mesh, sphere_mesh)
+from shoulder_pin.viz.shapes import (
+    capsule_mesh,
+    cone_mesh,
+    cylinder_mesh,
+    ellipsoid_mesh,
+    orthonormal_frame,
+    plate_mesh,
+    sphere_mesh,
+)
 
 __all__ = [
     "BoneSegment",
@@ -200,7 +207,7 @@ def obstacle_mesh(ob: Obstacle) -> TriMesh:
 
 def contact_ellipsoid_items(model: Model) -> dict[str, SceneItem]:
     """The source's scapulothoracic ellipsoid and the TS / AI contact ellipsoids (scaled), thorax frame."""
-    from shoulder_pin.rhythm import contact_ellipsoid_scales
+    from shoulder_pin.posture.rhythm import contact_ellipsoid_scales
 
     el = model.thoracic_ellipsoid
     out = {"thoracic": SceneItem(ellipsoid_mesh(el.centre, el.radii, el.rotation, 40, 20), colors.OBSTACLE,

@@ -42,11 +42,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from shoulder_pin.errors import MeshcatMissingError, OptionError
-from shoulder_pin.model import BODIES
+from shoulder_pin.model.frozen import BODIES
 from shoulder_pin.viz import colors, overlays, scene
+from shoulder_pin.viz.meshcat_geometry import buffer_geometry, plane_geometry
 from shoulder_pin.viz.meshes import body_mesh_files, read_mesh
 from shoulder_pin.viz.server import DEFAULT_HOST, ServerError, start_server
-from shoulder_pin.viz.meshcat_geometry import buffer_geometry, plane_geometry
 from shoulder_pin.viz.shapes import box_frame, sphere_mesh
 
 __all__ = ["MeshcatMissingError", "ShoulderViewer", "require_meshcat"]
@@ -104,7 +104,7 @@ class ShoulderViewer:
         host: the address the private server binds (default 127.0.0.1: reachable from this machine only).
         open_browser: open the viewer URL in the default browser.
         load_scale: length of load arrows [m/N]; reaction_scale: of the GH force arrow [m/N].
-        cone: the glenoid cone drawn (a name of :data:`shoulder_pin.glenoid.GH_CONES`).
+        cone: the glenoid cone drawn (a name of :data:`shoulder_pin.statics.glenoid.GH_CONES`).
         view_direction: from the shoulder towards the camera, thorax frame.
 
     Raises:
@@ -294,7 +294,7 @@ class ShoulderViewer:
         cell = 0.075 * h
         g = self._meshcat.geometry
         values = np.linspace(0.0, 1.0, 11)
-        for k, (v, rgb) in enumerate(zip(values, colors.viridis(values))):
+        for k, (_v, rgb) in enumerate(zip(values, colors.viridis(values))):
             node = self._node(f"legend/bar/{k:02d}")
             node.set_object(g.Box([cell, cell, cell * 0.2]), g.MeshBasicMaterial(color=colors.hex_color(rgb)))
             T = np.eye(4)
@@ -319,7 +319,7 @@ class ShoulderViewer:
             posture: a :class:`~shoulder_pin.Posture`.
             solution: a :class:`~shoulder_pin.statics.StaticSolution` for the muscle colours and the GH
                 force; ``None`` (or a non-optimal solution) draws the muscles grey.
-            olo: OLO arrows: an :class:`~shoulder_pin.olo.OLOCluster`, ``(OrientationSweep, OLOResult)``,
+            olo: OLO arrows: an :class:`~shoulder_pin.olo.sweeps.OLOCluster`, ``(OrientationSweep, OLOResult)``,
                 or :class:`~shoulder_pin.viz.overlays.OLOArrow` (s) (see :func:`overlays.olo_arrows`).
             loads: external loads to draw (``HandLoad``, ``PointForce``, ``Wrench`` forces; couples are not drawn).
             muscle: a muscle or alias drawn thicker.
@@ -345,7 +345,7 @@ class ShoulderViewer:
         posture, or None) colour the muscles; ``olo`` is an ``OLOCluster`` of the same postures (one arrow
         per frame) or anything :meth:`show` takes (drawn in every frame).
         """
-        from shoulder_pin.olo import OLOCluster
+        from shoulder_pin.olo.sweeps import OLOCluster
 
         postures = list(postures)
         if not postures:

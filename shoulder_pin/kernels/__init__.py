@@ -1,7 +1,7 @@
 """Compiled (numba) kernels of the hot path: wrapping, path assembly, moment arms, Hill capacity, the QP fill.
 
-The numpy modules (:mod:`shoulder_pin.wrapping`, :mod:`shoulder_pin.wrap_ellipsoid`,
-:mod:`shoulder_pin.paths`, :mod:`shoulder_pin.hill`, :func:`shoulder_pin.statics.build_problem`) stay the
+The numpy modules (:mod:`shoulder_pin.paths.reference.wrapping`, :mod:`shoulder_pin.paths.reference.wrap_ellipsoid`,
+:mod:`shoulder_pin.paths.assemble`, :mod:`shoulder_pin.muscles.hill`, :func:`shoulder_pin.statics.build_problem`) stay the
 readable reference and hold what runs off the hot path (drawing, the equilibrium passive mode, LP
 criteria); the kernels compute the same numbers point by point without numpy temporaries (both path
 modes, "opensim" and "shortest") and are tested against the reference to round-off. Modules: wrapping

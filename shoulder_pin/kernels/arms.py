@@ -1,12 +1,12 @@
 """Compiled moment arms, subtree forces and rigid-tendon Hill capacity from assembled paths.
 
-:func:`moment_arms` is the envelope formula of :mod:`shoulder_pin.moment_arms` evaluated node by node:
+:func:`moment_arms` is the envelope formula of :mod:`shoulder_pin.paths.arms` evaluated node by node:
 ``∂L/∂ω_J = R_Jᵀ Σ_{j distal to J} (P_j − c_J) × f_j`` with ``f_j = e_{j−1} − e_j`` (unit vectors of the
 straight segments; zero across arcs and below 1e-12 m), plus the latissimus dorsi's moving points
 through ``∂q_elv/∂ω_GH``. Rows: SC x,y,z, AC x,y,z, GH x,y,z (child body frames), elbow flexion,
 pronation–supination; metres.
 
-:func:`capacity` is :func:`shoulder_pin.hill.muscle_capacity` for the rigid-tendon fibre length
+:func:`capacity` is :func:`shoulder_pin.muscles.hill.muscle_capacity` for the rigid-tendon fibre length
 (passive modes "off" and "rigid"): De Groote 2016 curves, constant-thickness pennation, forces along
 the tendon [N].
 """
@@ -161,7 +161,7 @@ def capacity(lengths, max_force, optimal_length, slack_length, thickness, passiv
 def add_generalized_force(joint_rotation, joint_centre, joint_child, forearm_axes, body, point, force, couple, tau):
     """``tau`` (11,) += generalized force of ``force`` [N] at ``point`` [m] plus ``couple`` [N·m] on ``body``.
 
-    As :func:`shoulder_pin.loads.generalized_force`: for each joint moving ``body``, the moment about
+    As :func:`shoulder_pin.statics.loads.generalized_force`: for each joint moving ``body``, the moment about
     its centre in its frame (ball joints: 3 rows; elbow and forearm: about their axes). Thorax frame in.
     """
     for J in range(joint_child.shape[0]):
@@ -185,7 +185,7 @@ def add_generalized_force(joint_rotation, joint_centre, joint_child, forearm_axe
 def moment_arms_from_points(P, f, body, owner, rate, joint_rotation, joint_centre, joint_child, forearm_axes,
                             dqelv_domega, torque, arms):
     """:func:`moment_arms` from stacked path points: ``P`` (K, 3) [m], ``f = ∂L/∂P`` (K, 3), ``body`` and
-    ``owner`` (muscle) (K,), moving rates (K, 3) (see :func:`shoulder_pin.moment_arms.point_forces`).
+    ``owner`` (muscle) (K,), moving rates (K, 3) (see :func:`shoulder_pin.paths.arms.point_forces`).
 
     ``torque`` (5, m, 3) scratch; ``arms`` (11, m) filled [m].
     """

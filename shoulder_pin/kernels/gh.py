@@ -1,4 +1,4 @@
-"""Compiled source GH coordinates: :func:`shoulder_pin.posture.opensim_gh_coordinates` without numpy temporaries.
+"""Compiled source GH coordinates: :func:`shoulder_pin.posture.pose.opensim_gh_coordinates` without numpy temporaries.
 
 The source's joint is ``R_gh = Rot(Y, q1) Rot(−X, q2) Rot(a3, q3)`` (body-fixed; a3 nearly Y). Of the
 two solutions for shoulder_elv ``q2 = φ ± acos(v_y / ρ)`` (``v = R a3``, ``φ``, ``ρ`` from a3) the one

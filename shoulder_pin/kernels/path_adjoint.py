@@ -2,7 +2,7 @@
 
 In a path with two or more wrap objects OpenSim 4.6 iterates its wrap loop, and its length reads each
 tangent point where it was FIRST read (a pass may have moved it since) and each arc where the LAST
-pass left it (:mod:`shoulder_pin.paths`). That length is not an envelope: moving a path point moves
+pass left it (:mod:`shoulder_pin.paths.assemble`). That length is not an envelope: moving a path point moves
 the wraps evaluated from it, whose tangent points are the end points of later evaluations, and so on.
 :func:`muscle_adjoint` differentiates it exactly, by reverse mode over the tape
 :func:`shoulder_pin.kernels.paths.assemble_paths` records (every wrap evaluation a pass kept, with the

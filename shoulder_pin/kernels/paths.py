@@ -1,13 +1,13 @@
 """Compiled path assembly: every muscle's OpenSim wrap loop, point by point (thorax frame, metres).
 
-:func:`assemble_paths` is the kernel behind :func:`shoulder_pin.paths.compute_paths` for the
-"opensim" mode. It follows exactly the rules written out in :mod:`shoulder_pin.paths` (OpenSim 4.6's
+:func:`assemble_paths` is the kernel behind :func:`shoulder_pin.paths.assemble.compute_paths` for the
+"opensim" mode. It follows exactly the rules written out in :mod:`shoulder_pin.paths.assemble` (OpenSim 4.6's
 ``GeometryPath::applyWrapObjects``: wraps in the listed order, candidate segments, first MANDATORY
 or least-lengthening WRAPPED candidate, up to 8 passes to 0.5 mm for paths with two or more wraps,
 the order swap, and the stale first-read tangent-point locations), one muscle after the other, with
 no numpy temporaries: all buffers belong to a :class:`PathWorkspace` made once per model.
 
-Node ids are those of :class:`shoulder_pin.paths.PathPlan`: path point ``k`` is node ``k``; the
+Node ids are those of :class:`shoulder_pin.paths.assemble.PathPlan`: path point ``k`` is node ``k``; the
 tangent point ``side`` of wrap slot ``g`` is node ``P + 2 g + side``.
 """
 

@@ -1,6 +1,6 @@
 """Buffers and plan arrays of the compiled path stage, made once per model and reused every posture.
 
-A :class:`PathWorkspace` turns a :class:`shoulder_pin.paths.PathPlan` into the flat arrays the kernels
+A :class:`PathWorkspace` turns a :class:`shoulder_pin.paths.assemble.PathPlan` into the flat arrays the kernels
 take and owns every output buffer, so that :meth:`PathWorkspace.run` allocates nothing: it fills
 ``lengths`` (m,) [m], the node lists and locations, and, with :meth:`PathWorkspace.moment_arms`,
 ``arms`` (11, m) [m], ``subtree`` (3, 3, m) and, with :meth:`PathWorkspace.capacity`, ``f_act`` and
@@ -80,7 +80,7 @@ def parallel_available() -> bool:
 
 
 class PathWorkspace:
-    """Plan arrays + buffers for one model and one :class:`~shoulder_pin.paths.PathPlan` (see module docstring)."""
+    """Plan arrays + buffers for one model and one :class:`~shoulder_pin.paths.assemble.PathPlan` (see module docstring)."""
 
     def __init__(self, plan, *, stale_points: bool = True, pass_tol: float = 0.0005, max_passes: int = 8,
                  parallel: bool | None = None):

@@ -4,14 +4,14 @@
 with semi-axes ``radii`` along the local x, y, z axes (the ellipsoid's frame; points and radii in
 metres). It writes the tangent points ``t1`` (after ``p``), ``t2`` (before ``s``) and the arc length
 on the surface between them, and returns OpenSim's ``WrapObject::WrapAction`` code
-(:data:`shoulder_pin.wrapping.NO_WRAP`, ``INSIDE`` or ``MANDATORY``; OpenSim's ellipsoid never
+(:data:`shoulder_pin.paths.reference.wrapping.NO_WRAP`, ``INSIDE`` or ``MANDATORY``; OpenSim's ellipsoid never
 returns ``WRAPPED``). An unwrapped segment gets ``t1 = p``, ``t2 = s``, arc 0.
 
 The algorithm and every rule (scaling by ``3 / sum(radii)``, the inside test, the line-ellipsoid
 cut, the plane point ``c1`` by the midpoint / axial / hybrid fan of 298 closest points, Eberly's
 Newton closest points with OpenSim's 2-D reduction, quadrant mirroring and the fan-weight pull, the
 plane section's tangent points in closed form, the exact arc length) are those of the numpy
-reference :func:`shoulder_pin.wrap_ellipsoid.ellipsoid_core` with ``inside="straight"``, whose
+reference :func:`shoulder_pin.paths.reference.wrap_ellipsoid.ellipsoid_core` with ``inside="straight"``, whose
 module docstring derives them; that reference reproduces OpenSim 4.6's ``WrapEllipsoid::wrapLine``
 (``OpenSim/Simulation/Wrap/WrapEllipsoid.cpp``). This module is a scalar port of the reference
 (same operations in the same order, plain float arithmetic, no numpy temporaries, no allocation),
@@ -63,7 +63,7 @@ __all__ = ["GEODESIC", "HYBRID", "MIDPOINT", "ellipe", "ellipeinc", "ellipsoid_w
 #: ``method`` argument of :func:`ellipsoid_wrap`
 HYBRID, MIDPOINT, GEODESIC = 0, 1, 2
 
-# OpenSim's WrapAction codes (shoulder_pin.wrapping)
+# OpenSim's WrapAction codes (shoulder_pin.paths.reference.wrapping)
 _NO_WRAP, _INSIDE, _MANDATORY = 0, 1, 3
 
 _ROUNDOFF = 2e-13  # |coordinate| below which OpenSim reduces the closest point to 2-D
@@ -895,7 +895,7 @@ def ellipsoid_wrap(p, s, radii, axis, sign, method, out):
     Args:
         p, s: ``(3,)`` float64 end points of the segment [m].
         radii: ``(3,)`` float64 semi-axes along local x, y, z [m].
-        axis, sign: int quadrant as returned by ``shoulder_pin.wrapping._parse_quadrant`` (sign 0 = all).
+        axis, sign: int quadrant as returned by ``shoulder_pin.paths.reference.wrapping._parse_quadrant`` (sign 0 = all).
         method: :data:`HYBRID`, :data:`MIDPOINT` or :data:`GEODESIC` (the hybrid path refined to a
             geodesic by Newton shooting; the hybrid result where that fails or is longer).
         out: ``(7,)`` float64, written: ``t1`` (0:3), ``t2`` (3:6), arc length [m] (6); ``p``, ``s``,

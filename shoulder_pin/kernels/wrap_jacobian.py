@@ -1,7 +1,7 @@
 """Compiled vector–Jacobian products of the sphere and cylinder wraps (obstacle frame, metres).
 
 A path with two wrap objects reads, in OpenSim 4.6, tangent points of one pass and arcs of another
-(see :mod:`shoulder_pin.paths`), so its length is not an envelope and its exact gradient needs, for
+(see :mod:`shoulder_pin.paths.assemble`), so its length is not an envelope and its exact gradient needs, for
 every wrap evaluation the length depends on, the full derivative of what that evaluation returns —
 the tangent points ``t1``, ``t2`` and the arc — with respect to the segment's end points ``p``, ``s``.
 The reverse pass of :mod:`shoulder_pin.kernels.path_adjoint` asks for it as a vector–Jacobian
@@ -41,7 +41,7 @@ from shoulder_pin.kernels.wrap_sphere_cylinder import (
     _norm,
     _sphere,
 )
-from shoulder_pin.wrapping import MANDATORY, WRAPPED
+from shoulder_pin.paths.reference.wrapping import MANDATORY, WRAPPED
 
 __all__ = ["cylinder_wrap_jacobian", "jacobian_vjp", "sphere_wrap_vjp"]
 

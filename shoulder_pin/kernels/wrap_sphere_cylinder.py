@@ -2,7 +2,7 @@
 
 :func:`sphere_wrap` and :func:`cylinder_wrap` compute, for ONE straight segment ``p -> s``, the tangent
 points, the arc length on the surface and OpenSim's return code, exactly as the numpy reference
-:func:`shoulder_pin.wrapping._sphere_core` and :func:`shoulder_pin.wrapping._cylinder_core` do with
+:func:`shoulder_pin.paths.reference.wrapping._sphere_core` and :func:`shoulder_pin.paths.reference.wrapping._cylinder_core` do with
 ``inside="straight"`` (and, for the cylinder, ``long_wrap_rule="opensim"``). The algorithm and the
 OpenSim 4.6 rules it follows (inside points, quadrant gate, the sphere's far-side negative arc, the
 cylinder's tangent side, axial slide, end-cap rule, signed long-wrap angle and the 0.1 deg tangency
@@ -16,14 +16,14 @@ Arguments shared by both kernels:
 
 * ``p``, ``s``: float64 ``(3,)`` arrays, the path points before and after the obstacle.
 * ``axis`` (0, 1, 2) and ``sign`` (0 = no quadrant, +1 / -1): as returned by
-  :func:`shoulder_pin.wrapping._parse_quadrant`.
+  :func:`shoulder_pin.paths.reference.wrapping._parse_quadrant`.
 * ``out``: float64 ``(8,)`` array, written: ``out[0:3]`` t1, ``out[3:6]`` t2, ``out[6]`` the arc length
   [m], ``out[7]`` the cylinder's signed sweep angle about +z [rad] (the reference's ``res["sweep"]``) or,
   for the sphere, 1.0 for OpenSim's far-side wrap (negative arc) and 0.0 otherwise. Without a wrap
   ``t1 = p``, ``t2 = s`` and ``out[6] = out[7] = 0``.
-* return value: OpenSim's code, :data:`~shoulder_pin.wrapping.NO_WRAP`,
-  :data:`~shoulder_pin.wrapping.INSIDE`, :data:`~shoulder_pin.wrapping.WRAPPED` or
-  :data:`~shoulder_pin.wrapping.MANDATORY` (the reference's ``res["code"]``).
+* return value: OpenSim's code, :data:`~shoulder_pin.paths.reference.wrapping.NO_WRAP`,
+  :data:`~shoulder_pin.paths.reference.wrapping.INSIDE`, :data:`~shoulder_pin.paths.reference.wrapping.WRAPPED` or
+  :data:`~shoulder_pin.paths.reference.wrapping.MANDATORY` (the reference's ``res["code"]``).
 
 The kernels allocate nothing, raise nothing and give finite results for finite inputs. Sums are formed
 in the order numpy forms them in the reference (``np.linalg.norm`` row sums left to right, the row
@@ -47,7 +47,7 @@ import math
 import numba
 import numpy as np
 
-from shoulder_pin.wrapping import (
+from shoulder_pin.paths.reference.wrapping import (
     _MAX_SPIRAL_ITERATIONS,
     _SPIRAL_STEP,
     _TANGENCY,
@@ -235,7 +235,7 @@ def _sphere(p0, p1, p2, s0, s1, s2, r, axis, sign):
 def sphere_wrap(p, s, radius, axis, sign, out):
     """Wrap the segment ``p -> s`` over a sphere of ``radius`` [m] at the origin (sphere frame).
 
-    Port of :func:`shoulder_pin.wrapping._sphere_core` (``inside="straight"``) for one segment; see the
+    Port of :func:`shoulder_pin.paths.reference.wrapping._sphere_core` (``inside="straight"``) for one segment; see the
     module docstring for the arguments and ``out``. Returns OpenSim's code.
     """
     res = _sphere(p[0], p[1], p[2], s[0], s[1], s[2], radius, axis, sign)
@@ -621,7 +621,7 @@ def _cylinder(p0, p1, p2, s0, s1, s2, r, length, axis, sign, method):
 def cylinder_wrap(p, s, radius, length, axis, sign, method, out):
     """Wrap the segment ``p -> s`` over a cylinder (axis local z, ``length`` along z) [m].
 
-    Port of :func:`shoulder_pin.wrapping._cylinder_core` (``inside="straight"``,
+    Port of :func:`shoulder_pin.paths.reference.wrapping._cylinder_core` (``inside="straight"``,
     ``long_wrap_rule="opensim"``) for one segment; ``method`` is :data:`OPENSIM`, :data:`ITERATED` or
     :data:`GEODESIC` (any other value: OPENSIM). See the module docstring for the other arguments and
     ``out``. Returns OpenSim's code.

@@ -8,9 +8,9 @@ Equilibrium (generalized forces of the spherical Pinocchio model; ball rows in t
 
     R(q) (F_act ∘ a + F_pas) + J_cᵀ N c + r = τ_req(q, v, a) − τ_ext
 
-``R`` the moment arms (11 × m, :mod:`shoulder_pin.moment_arms`), ``J_cᵀ N`` the generalized forces of a
+``R`` the moment arms (11 × m, :mod:`shoulder_pin.paths.arms`), ``J_cᵀ N`` the generalized forces of a
 unit normal push of the thorax on TS and AI, ``τ_req`` Pinocchio's RNEA (= generalized gravity when the
-velocities and accelerations are zero), ``τ_ext`` the external loads (:mod:`shoulder_pin.loads`).
+velocities and accelerations are zero), ``τ_ext`` the external loads (:mod:`shoulder_pin.statics.loads`).
 Rows kept: SC (see ``sc_axial``), AC x, y, z, GH x, y, z, and the elbow only with ``balance_elbow``;
 elbow and forearm moments are otherwise taken by muscles not modelled, as in the papers.
 
@@ -22,7 +22,8 @@ and its ligaments carry it, as the source model locks that rotation; the carried
 Objectives (``criterion``): ``stress2`` Σ w (F/PCSA)² [MPa²] (default, the papers'), ``volume_stress2``
 Σ w (F l_f / V)², ``activation2`` Σ w a², and the linear programs ``stress1`` Σ w F/PCSA and ``minmax``
 max w F/PCSA. A tiny regularisation (1e-8 a², 1e-8 c² with c in kN) makes the solution unique where a muscle has no
-active capacity. Contact forces are kN inside the QP (reported in N). Reserve moments, when on, cost ``reserve_weight`` per (N·m)².
+active capacity. Contact forces are kN inside the QP (reported in N). Reserve moments, when on, cost
+``reserve_weight`` per (N·m)².
 
 The stage's modules, in data-flow order: :mod:`~shoulder_pin.statics.options` (choices and units),
 :mod:`~shoulder_pin.statics.problem` (the pose problem as data), :mod:`~shoulder_pin.statics.reference`
@@ -31,9 +32,9 @@ the compiled fill per pose), :mod:`~shoulder_pin.statics.solution` (a solved QP 
 :mod:`~shoulder_pin.statics.driver` (active set → ProxSuite → fallback, checked).
 
 Every entry point (:func:`solve`, :func:`build_problem`, trajectories, the OLO sweeps,
-:class:`~shoulder_pin.realtime.RealtimeSolver`, :func:`~shoulder_pin.realtime.solve_batch`) builds the
+:class:`~shoulder_pin.realtime.solver.RealtimeSolver`, :func:`~shoulder_pin.realtime.solver.solve_batch`) builds the
 pose QP with the same :class:`~shoulder_pin.statics.layout.PoseQP` kept in the caller's
-:class:`~shoulder_pin.data.ShoulderData` (the calling thread's when none is given).
+:class:`~shoulder_pin.model.data.ShoulderData` (the calling thread's when none is given).
 """
 
 from __future__ import annotations
@@ -45,14 +46,14 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import PostureError, UnknownNameError
-from shoulder_pin.loads import Load
-from shoulder_pin.model import Model
-from shoulder_pin.posture import Posture
+from shoulder_pin.model.data import ShoulderData
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.posture.pose import Posture
 from shoulder_pin.solvers import QPResult
 from shoulder_pin.statics.driver import QPDriver
 from shoulder_pin.statics.layout import PoseQP
+from shoulder_pin.statics.loads import Load
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,
     CRITERIA,
@@ -132,8 +133,8 @@ def build_problem(model: Model, posture: Posture, loads: Sequence[Load] = (), op
     of copies. ``velocity``/``acceleration`` (11,) add inertia.
 
     ``paths`` is accepted for compatibility and not used: the fill computes the posture's paths itself
-    (equal to :func:`~shoulder_pin.paths.compute_paths` to round-off). ``data``: where to compute
-    (default: the calling thread's :class:`~shoulder_pin.data.ShoulderData`).
+    (equal to :func:`~shoulder_pin.paths.assemble.compute_paths` to round-off). ``data``: where to compute
+    (default: the calling thread's :class:`~shoulder_pin.model.data.ShoulderData`).
     """
     o = options or StaticsOptions()
     pq, _driver = pose_qp(model, o, data)
@@ -159,14 +160,14 @@ def solve(model: Model, posture: Posture, loads: Sequence[Load] = (), *, criteri
     Args:
         model: the shoulder model.
         posture: the pose.
-        loads: external loads (:class:`~shoulder_pin.loads.HandLoad`, ``PointForce``, ``Wrench``).
+        loads: external loads (:class:`~shoulder_pin.statics.loads.HandLoad`, ``PointForce``, ``Wrench``).
         criterion: one of :data:`CRITERIA`.
-        gh_stability: a cone name of :data:`shoulder_pin.glenoid.GH_CONES`, ``True`` (= "kian2019") or
+        gh_stability: a cone name of :data:`shoulder_pin.statics.glenoid.GH_CONES`, ``True`` (= "kian2019") or
             ``False`` (= "none").
         solver: "proxqp" (default: the driver of :mod:`~shoulder_pin.statics.driver`, active set first,
             then ProxSuite, then the installed fallbacks) or any installed qpsolvers solver.
         velocity, acceleration: (11,) generalized velocity and acceleration for inertial torques.
-        data: where to compute (default: the calling thread's :class:`~shoulder_pin.data.ShoulderData`).
+        data: where to compute (default: the calling thread's :class:`~shoulder_pin.model.data.ShoulderData`).
         diagnose: for a pose that is not solved, name the rows that cannot be met and the largest
             feasible load scale (a few LPs).
         **options: further :class:`StaticsOptions` fields (weights, sc_axial, reserves, …); other

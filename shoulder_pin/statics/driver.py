@@ -2,7 +2,7 @@
 
 :class:`QPDriver` solves the QP held in a :class:`~shoulder_pin.statics.layout.PoseQP`'s arrays, in
 place, for :func:`shoulder_pin.statics.solve`, trajectories, sweeps' set-up and
-:class:`shoulder_pin.realtime.RealtimeSolver` alike:
+:class:`shoulder_pin.realtime.solver.RealtimeSolver` alike:
 
 1. **active set**: if the Hessian is diagonal, the previous solve's active set (variables at a bound,
    cone rows at their bound) is tried first — a small Cholesky solve of the KKT system
@@ -53,7 +53,7 @@ class QPDriver:
         max_iter: ProxSuite's iteration cap per solve.
         fallback: try the installed fallback solvers when ProxSuite fails.
         fallback_on_infeasible: also when ProxSuite reports "infeasible" with a certificate (a few ms with
-            qpsolvers' back-ends; :class:`~shoulder_pin.realtime.RealtimeSolver` turns it off to keep
+            qpsolvers' back-ends; :class:`~shoulder_pin.realtime.solver.RealtimeSolver` turns it off to keep
             infeasible ticks short and reports ProxSuite's certificate).
 
     Attributes after :meth:`solve`: ``x`` (n,), ``method`` ("active_set", "proxsuite", "proxsuite_cold" or

@@ -1,6 +1,6 @@
 """The pose QP, laid out once and filled in place: the one builder of every statics QP in the library.
 
-:class:`PoseQP` (also importable as ``shoulder_pin.realtime_problem.RealtimeProblem``) splits the
+:class:`PoseQP` (also importable as ``shoulder_pin.statics.layout.RealtimeProblem``) splits the
 pose QP in two. The layout (rows kept, variable slices, bounds, weights, constant columns, the
 glenoid cone in the scapula frame) is taken once from the numpy reference
 (:func:`shoulder_pin.statics.reference.build_problem_reference`); :meth:`PoseQP.fill` then computes,
@@ -25,19 +25,19 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from shoulder_pin.glenoid import glenoid_axes, glenoid_cone
-from shoulder_pin.hill import hill_parameters, muscle_capacity
 from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.kernels.kinematics import REVOLUTE as _REVOLUTE
 from shoulder_pin.kernels.kinematics import SPHERICAL as _SPHERICAL
 from shoulder_pin.kernels.kinematics import forward_kinematics
 from shoulder_pin.kernels.statics import contact_columns, fill_qp
-from shoulder_pin.loads import Load, applied_forces
-from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
-from shoulder_pin.paths import GHCoordinates, new_path_workspace
-from shoulder_pin.posture import Posture
-from shoulder_pin.rhythm import contact_ellipsoid_scales
+from shoulder_pin.model.frozen import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
+from shoulder_pin.muscles.hill import hill_parameters, muscle_capacity
+from shoulder_pin.paths.assemble import GHCoordinates, new_path_workspace
+from shoulder_pin.posture.pose import Posture
+from shoulder_pin.posture.rhythm import contact_ellipsoid_scales
 from shoulder_pin.solvers import QPProblem
+from shoulder_pin.statics.glenoid import glenoid_axes, glenoid_cone
+from shoulder_pin.statics.loads import Load, applied_forces
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,
     LP_CRITERIA,
@@ -59,13 +59,13 @@ _HUMERUS = BODIES.index("humerus")
 class PoseQP:
     """Layout + buffers of the pose QP (see the module docstring). Arrays are overwritten by each fill.
 
-    One object belongs to one thread at a time (keep one per :class:`~shoulder_pin.data.ShoulderData`).
+    One object belongs to one thread at a time (keep one per :class:`~shoulder_pin.model.data.ShoulderData`).
     """
 
     def __init__(self, model: Model, options: StaticsOptions, reference: Posture | None = None):
         self.model, self.options = model, options
         if reference is None:
-            from shoulder_pin.rhythm import rhythm_posture
+            from shoulder_pin.posture.rhythm import rhythm_posture
 
             reference = rhythm_posture(model, 0.0).posture
         # the layout from the reference builder, computed in a data object of its own

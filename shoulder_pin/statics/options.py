@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from shoulder_pin.errors import OptionError, UnknownNameError
-from shoulder_pin.glenoid import GH_CONES
-from shoulder_pin.hill import PASSIVE_MODES
-from shoulder_pin.model import Model
-from shoulder_pin.paths import PATH_MODES
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.muscles.hill import PASSIVE_MODES
+from shoulder_pin.paths.assemble import PATH_MODES
+from shoulder_pin.statics.glenoid import GH_CONES
 
 __all__ = ["CONTACT_UNIT", "CRITERIA", "LP_CRITERIA", "MPA", "PROXQP_DEFAULTS", "REACTION_JOINTS", "REG_A", "REG_C",
            "SC_AXIAL_MODES", "StaticsOptions", "muscle_weights"]
@@ -41,16 +41,16 @@ class StaticsOptions:
 
     criterion: str = "stress2"
     weights: Any = None  # None, or {muscle name or alias: weight}, or an (m,) array
-    gh_stability: str | bool = "kian2019"  # a cone of shoulder_pin.glenoid.GH_CONES, "none"; True/False accepted
+    gh_stability: str | bool = "kian2019"  # a cone of shoulder_pin.statics.glenoid.GH_CONES, "none"; True/False accepted
     cone_facets: int = 16
     sc_axial: str = "free"
     sc_ligament_limit: float = 2.0  # [N·m]
     reserves: bool = False
     reserve_weight: float = 1e4  # per (N·m)²
     balance_elbow: bool = False
-    passive: str = "off"  # see shoulder_pin.hill: the source's passive parameters overload the adducted arm
+    passive: str = "off"  # see shoulder_pin.muscles.hill: the source's passive parameters overload the adducted arm
     contact_tolerance: float = 0.005  # a landmark farther than this from its ellipsoid cannot push [m]
-    path_mode: str = "opensim"  # shoulder_pin.paths.PATH_MODES
+    path_mode: str = "opensim"  # shoulder_pin.paths.assemble.PATH_MODES
 
     def __post_init__(self) -> None:
         if isinstance(self.gh_stability, bool):  # True = the default cone, False = none

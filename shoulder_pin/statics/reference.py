@@ -14,16 +14,16 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from shoulder_pin.data import ShoulderData
-from shoulder_pin.glenoid import glenoid_axes, glenoid_cone
-from shoulder_pin.hill import fibre_state, hill_parameters, muscle_capacity
-from shoulder_pin.loads import Load, applied_forces, generalized_force
-from shoulder_pin.model import BODIES, Model
-from shoulder_pin.moment_arms import JOINT_ROWS, moment_arms_from_paths, point_forces
-from shoulder_pin.paths import MusclePaths, compute_paths
-from shoulder_pin.posture import Posture, forward_kinematics
-from shoulder_pin.rhythm import contact_ellipsoid_scales
+from shoulder_pin.model.data import ShoulderData
+from shoulder_pin.model.frozen import BODIES, Model
+from shoulder_pin.muscles.hill import fibre_state, hill_parameters, muscle_capacity
+from shoulder_pin.paths.arms import JOINT_ROWS, moment_arms_from_paths, point_forces
+from shoulder_pin.paths.assemble import MusclePaths, compute_paths
+from shoulder_pin.posture.pose import Posture, forward_kinematics
+from shoulder_pin.posture.rhythm import contact_ellipsoid_scales
 from shoulder_pin.solvers import QPProblem
+from shoulder_pin.statics.glenoid import glenoid_axes, glenoid_cone
+from shoulder_pin.statics.loads import Load, applied_forces, generalized_force
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,
     LP_CRITERIA,
@@ -63,7 +63,7 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
                             data: ShoulderData | None = None) -> StaticProblem:
     """The pose's QP in numpy (see :mod:`shoulder_pin.statics`); ``velocity``/``acceleration`` (11,) add inertia.
 
-    ``paths``: the posture's :class:`~shoulder_pin.paths.MusclePaths` if already computed.
+    ``paths``: the posture's :class:`~shoulder_pin.paths.assemble.MusclePaths` if already computed.
     """
     o = options or StaticsOptions()
     paths = paths or compute_paths(model, posture, o.path_mode, data=data)

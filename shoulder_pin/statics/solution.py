@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from shoulder_pin.errors import InfeasibleLoadError, SolverError
-from shoulder_pin.model import Model
+from shoulder_pin.model.frozen import Model
 from shoulder_pin.solvers import QPResult, solve_lp, solve_qp
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,

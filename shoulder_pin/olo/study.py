@@ -23,10 +23,10 @@ import numpy as np
 
 from shoulder_pin.errors import ShoulderPinWarning, StudyError
 from shoulder_pin.fileio import atomic_target, remove_stale_temporaries, write_text_atomic
-from shoulder_pin.model import Model
-from shoulder_pin.olo import OrientationSweep, load_directions, load_frame, orientations, sweep_many
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.olo.sweeps import OrientationSweep, load_directions, load_frame, orientations, sweep_many
 from shoulder_pin.parallel import model_pool, worker_model
-from shoulder_pin.posture import Posture, posture_from_q
+from shoulder_pin.posture.pose import Posture, posture_from_q
 
 __all__ = ["CheckpointWarning", "StudyError", "StudyResult", "run_olo_study"]
 

@@ -11,7 +11,7 @@
 ``muscles.yaml``
     joint centres, the OpenSim coordinates that the model still needs (the GH ``shoulder_elv`` that
     drives the latissimus dorsi's moving points), the scapulothoracic ellipsoid, wrap obstacles,
-    muscles and the Garner & Pandy alias table (schema in :mod:`shoulder_pin.io.model_file`).
+    muscles and the Garner & Pandy alias table (schema in :mod:`shoulder_pin.model.io.model_file`).
 
 The chain differs from the source in one respect: the source moves the scapula on a
 ScapulothoracicJoint and closes the loop with an AC point constraint; here the scapula hangs from the
@@ -30,8 +30,8 @@ from scipy.spatial.transform import Rotation
 
 from shoulder_pin.errors import ModelFileError
 from shoulder_pin.fileio import write_text_atomic
-from shoulder_pin.io.model_file import FORMAT, dump_model_file
-from shoulder_pin.io.osim_reader import OsimData, read_osim
+from shoulder_pin.model.io.model_file import FORMAT, dump_model_file
+from shoulder_pin.model.io.osim_reader import OsimData, read_osim
 
 __all__ = ["GP_ALIASES", "KNOWN_SOURCES", "import_osim", "model_data_from_osim", "urdf_from_osim"]
 

@@ -1,6 +1,6 @@
 """A controller-facing solver: one call per control tick, results in preallocated arrays.
 
-:class:`RealtimeSolver` keeps one ProxSuite problem, one :class:`shoulder_pin.realtime_problem.RealtimeProblem`
+:class:`RealtimeSolver` keeps one ProxSuite problem, one :class:`shoulder_pin.statics.layout.RealtimeProblem`
 (the pose QP filled in place by the compiled kernels) and its output buffers for its whole life,
 warm-starts each tick from the previous one, caps the solver's iterations, and never raises on bad
 input from a sensor: a NaN, a non-rotation or an out-of-range angle sets ``status = "bad_input"`` with
@@ -26,9 +26,8 @@ import numpy as np
 
 from shoulder_pin.errors import LoadError, OptionError, PostureError, ShoulderPinError, StateError
 from shoulder_pin.kernels.arms import add_generalized_force
-from shoulder_pin.loads import Load
-from shoulder_pin.model import BODIES, Model
-from shoulder_pin.olo import (
+from shoulder_pin.model.frozen import BODIES, Model
+from shoulder_pin.olo.sweeps import (
     curve_olo,
     group_activation,
     load_directions,
@@ -37,18 +36,19 @@ from shoulder_pin.olo import (
     sweeps_of_problem,
 )
 from shoulder_pin.parallel import chunk_size, model_pool, worker_model
-from shoulder_pin.posture import (
+from shoulder_pin.posture.pose import (
     Posture,
     posture_from_isb,
     posture_from_q,
     posture_from_revolute,
     posture_from_rotations,
 )
-from shoulder_pin.rotations import ORTHONORMAL_TOL
+from shoulder_pin.posture.rotations import ORTHONORMAL_TOL
 from shoulder_pin.solvers import QPProblem
 from shoulder_pin.statics import LP_CRITERIA, StaticsOptions, solve
 from shoulder_pin.statics.driver import ACTIVE_SET_MAX_CHANGES, ACTIVE_SET_TOL, QPDriver
 from shoulder_pin.statics.layout import PoseQP
+from shoulder_pin.statics.loads import Load
 
 __all__ = ["ACTIVE_SET_MAX_CHANGES", "ACTIVE_SET_TOL", "RealtimeResult", "RealtimeSolver", "solve_batch"]
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shoulder_pin.errors import UnknownNameError
-from shoulder_pin.model import Model
+from shoulder_pin.model.frozen import Model
 
 __all__ = [
     "PASSIVE_MODES",

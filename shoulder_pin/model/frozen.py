@@ -27,11 +27,11 @@ from typing import Any, TypeVar
 import numpy as np
 import pinocchio as pin
 
-from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import ModelFileError, UnknownNameError
-from shoulder_pin.io.model_file import load_model_file
-from shoulder_pin.io.urdf_check import load_urdf_checked
-from shoulder_pin.io.xml_safe import parse_model_xml
+from shoulder_pin.model.data import ShoulderData
+from shoulder_pin.model.io.model_file import load_model_file
+from shoulder_pin.model.io.urdf_check import load_urdf_checked
+from shoulder_pin.model.io.xml_safe import parse_model_xml
 
 __all__ = [
     "BALL_JOINTS",
@@ -221,7 +221,7 @@ class Model:
     """Frozen shoulder model: Pinocchio chain + muscle data. Build it with :func:`shoulder_pin.load_model`.
 
     Read-only after construction (setting an attribute raises), so one model may be shared by threads:
-    what a computation writes lives in a :class:`~shoulder_pin.data.ShoulderData`
+    what a computation writes lives in a :class:`~shoulder_pin.model.data.ShoulderData`
     (:meth:`create_data`; :meth:`thread_data` for the forms that take no data). Constants that the
     stages derive from the model (path plans, Hill parameters, ISB axes, contact-ellipsoid scales) are
     pure functions of it, computed once under a lock by :meth:`derived`; :func:`shoulder_pin.load_model`
@@ -292,11 +292,11 @@ class Model:
 
     # -- model / data --------------------------------------------------------------------------
     def create_data(self) -> ShoulderData:
-        """A new :class:`~shoulder_pin.data.ShoulderData` for this model (one per thread or controller)."""
+        """A new :class:`~shoulder_pin.model.data.ShoulderData` for this model (one per thread or controller)."""
         return ShoulderData(self)
 
     def thread_data(self) -> ShoulderData:
-        """The calling thread's own :class:`~shoulder_pin.data.ShoulderData` of this model (made on first use);
+        """The calling thread's own :class:`~shoulder_pin.model.data.ShoulderData` of this model (made on first use);
         what the functions called without ``data`` compute in."""
         data = getattr(self._thread_local, "data", None)
         if data is None:

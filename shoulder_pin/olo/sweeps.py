@@ -21,17 +21,16 @@ from typing import Any
 import numpy as np
 
 from shoulder_pin.errors import OptionError
-from shoulder_pin.hill import hill_parameters
-from shoulder_pin.loads import PointForce, generalized_force
-from shoulder_pin.model import BODIES, Model
-from shoulder_pin.olo_curves import (
+from shoulder_pin.model.frozen import BODIES, Model
+from shoulder_pin.muscles.hill import hill_parameters
+from shoulder_pin.olo.curves import (
     OLOResult,
     circular_mean_deg,
     circular_regression,
     circular_spread_deg,
     optimal_load_orientation_curve,
 )
-from shoulder_pin.posture import Posture, forward_kinematics
+from shoulder_pin.posture.pose import Posture, forward_kinematics
 from shoulder_pin.solvers import ProxQPSolver, QPProblem, solve_qp
 from shoulder_pin.solvers.active_set import (
     ActiveSetWorkspace,
@@ -40,6 +39,7 @@ from shoulder_pin.solvers.active_set import (
     sweep_right_hand_sides,
 )
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
+from shoulder_pin.statics.loads import PointForce, generalized_force
 from shoulder_pin.statics.solution import RESIDUAL_TOL, fallback_solvers
 
 __all__ = [
@@ -123,7 +123,7 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_
 
     ``phi_deg`` gives explicit orientations [deg] instead of the full circle at ``step_deg`` (e.g. a
     local refinement); OLO detection needs a full, evenly spaced circle. ``paths``: the posture's
-    already computed :class:`~shoulder_pin.paths.MusclePaths` (e.g. from the same control tick).
+    already computed :class:`~shoulder_pin.paths.assemble.MusclePaths` (e.g. from the same control tick).
     """
     masses = [float(m) for m in masses]
     if not all(np.isfinite(m) and m >= 0 for m in masses):

@@ -2,11 +2,11 @@
 
 :func:`muscle_state` runs the compiled path stage once per posture — OpenSim's wrapping, the exact
 gradient of every length and the moment arms (:mod:`shoulder_pin.kernels`) — and the Hill capacities,
-into buffers of a :class:`~shoulder_pin.data.ShoulderData`, and keeps the result for that posture, so
+into buffers of a :class:`~shoulder_pin.model.data.ShoulderData`, and keeps the result for that posture, so
 ``model.muscle_lengths(p)``, ``model.moment_arms(p)`` and ``model.muscle_capacity(p)`` on the same
 posture share one computation (the model API of :class:`~shoulder_pin.shoulder.ShoulderModel`). The
-results equal :func:`shoulder_pin.paths.compute_paths`, :func:`shoulder_pin.moment_arms.moment_arms`
-and :func:`shoulder_pin.hill.muscle_capacity` to round-off (``tests/test_compiled_stage.py``).
+results equal :func:`shoulder_pin.paths.assemble.compute_paths`, :func:`shoulder_pin.paths.arms.moment_arms`
+and :func:`shoulder_pin.muscles.hill.muscle_capacity` to round-off (``tests/test_compiled_stage.py``).
 
 Frames and units: lengths [m]; moment arms −∂L/∂v [m], rows SC x,y,z, AC x,y,z, GH x,y,z (child body
 frames), elbow flexion, pronation–supination; forces [N].
@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import PostureError, UnknownNameError
-from shoulder_pin.hill import PASSIVE_MODES, hill_parameters, muscle_capacity
-from shoulder_pin.model import BODIES, Model
-from shoulder_pin.paths import PATH_MODES, gh_coordinates, new_path_workspace
-from shoulder_pin.posture import Posture, forward_kinematics, joint_frames
+from shoulder_pin.model.data import ShoulderData
+from shoulder_pin.model.frozen import BODIES, Model
+from shoulder_pin.muscles.hill import PASSIVE_MODES, hill_parameters, muscle_capacity
+from shoulder_pin.paths.assemble import PATH_MODES, gh_coordinates, new_path_workspace
+from shoulder_pin.posture.pose import Posture, forward_kinematics, joint_frames
 
 __all__ = ["MuscleState", "muscle_state"]
 
@@ -63,9 +63,9 @@ def muscle_state(model: Model, posture: Posture, mode: str = "opensim", passive:
                  data: ShoulderData | None = None) -> MuscleState:
     """Lengths, moment arms (11 rows) and capacities at ``posture`` (one compiled pass, kept per posture).
 
-    ``mode``: a path mode of :data:`shoulder_pin.paths.PATH_MODES`; ``passive``: "off" (the statics'
+    ``mode``: a path mode of :data:`shoulder_pin.paths.assemble.PATH_MODES`; ``passive``: "off" (the statics'
     default), "rigid" (compiled) or "equilibrium" (the fibre–tendon equilibrium, numpy; see
-    :mod:`shoulder_pin.hill`). ``data``: where to compute (default: the calling thread's).
+    :mod:`shoulder_pin.muscles.hill`). ``data``: where to compute (default: the calling thread's).
     """
     if not isinstance(posture, Posture):
         raise PostureError(f"posture: a shoulder_pin.Posture, got {type(posture).__name__}")

@@ -400,7 +400,7 @@ def ellipsoid_core(p, s, radii, axis, sign, method, inside, geometry=False):
 
     See the module docstring for the algorithm. ``geometry=True`` adds drawing data.
     """
-    from shoulder_pin.wrapping import _empty, _inside
+    from shoulder_pin.paths.reference.wrapping import _empty, _inside
 
     if method not in _METHODS:
         raise WrappingError(f"unknown ellipsoid wrap method {method!r}; valid: {', '.join(_METHODS)}")

@@ -15,7 +15,7 @@ from typing import Any
 from xml.etree.ElementTree import Element
 
 from shoulder_pin.errors import ModelFileError
-from shoulder_pin.io.xml_safe import parse_model_xml
+from shoulder_pin.model.io.xml_safe import parse_model_xml
 
 __all__ = ["OsimData", "read_osim"]
 

@@ -14,10 +14,10 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from shoulder_pin.fileio import to_jsonable, write_text_atomic
-from shoulder_pin.model import Model
-from shoulder_pin.olo import olo_cluster, optimal_load_orientation, training_comparison
-from shoulder_pin.posture import Posture
-from shoulder_pin.study import run_olo_study
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.olo.study import run_olo_study
+from shoulder_pin.olo.sweeps import olo_cluster, optimal_load_orientation, training_comparison
+from shoulder_pin.posture.pose import Posture
 
 __all__ = ["olo_report", "training_report"]
 

@@ -27,9 +27,9 @@ re-derived and written independently:
   (``method="geodesic"``, the limit of that iteration; lengths within ~1e-5 m of "iterated" without a
   quadrant, but NOT with one: OpenSim's iteration can run far along the axis on long wraps).
 * Every result carries OpenSim's return code (``WrapBatch.code``), which decides how a path with
-  several candidate segments picks one (see :mod:`shoulder_pin.paths`).
+  several candidate segments picks one (see :mod:`shoulder_pin.paths.assemble`).
 * Ellipsoid: OpenSim's planar "hybrid"/"midpoint" algorithm or a true geodesic; see
-  :mod:`shoulder_pin.wrap_ellipsoid`.
+  :mod:`shoulder_pin.paths.reference.wrap_ellipsoid`.
 
 Degenerate inputs never give NaN: coincident points, segments parallel to a cylinder axis and
 lines through a sphere's centre have documented fallbacks in the functions below.
@@ -562,7 +562,7 @@ def wrap_ellipsoid(p, s, radii, quadrant: str = "all", method: str = "hybrid",
     ``method`` is OpenSim's wrap method, ``"hybrid"`` or ``"midpoint"`` (the path lies in the plane
     through ``p``, ``s`` and a surface point ``c1`` chosen by that method, as OpenSim 4.6 computes
     it; lengths within ~5e-6 m of OpenSim's), or ``"geodesic"`` (the shortest path, started from the
-    hybrid solution; satisfies the envelope property). See :mod:`shoulder_pin.wrap_ellipsoid`.
+    hybrid solution; satisfies the envelope property). See :mod:`shoulder_pin.paths.reference.wrap_ellipsoid`.
 
     Args:
         p: ``(n, 3)`` points before the obstacle [m], ellipsoid frame.
@@ -578,7 +578,7 @@ def wrap_ellipsoid(p, s, radii, quadrant: str = "all", method: str = "hybrid",
     Raises:
         WrappingError: bad arguments, non-finite points, or an inside point with ``inside="raise"``.
     """
-    from shoulder_pin.wrap_ellipsoid import ellipsoid_core
+    from shoulder_pin.paths.reference.wrap_ellipsoid import ellipsoid_core
 
     p, s = _as_points(p, s)
     axis, sign = _parse_quadrant(quadrant)
@@ -637,7 +637,7 @@ def surface_path(kind: str, params: dict, p, s, batch_index: int, n_points: int 
         ang = np.arctan2(t1[1], t1[0]) + f * res["sweep"][0]
         return np.stack([r * np.cos(ang), r * np.sin(ang), t1[2] + f * (t2[2] - t1[2])], axis=1)
     if kind == "ellipsoid":
-        from shoulder_pin.wrap_ellipsoid import ellipsoid_surface_path
+        from shoulder_pin.paths.reference.wrap_ellipsoid import ellipsoid_surface_path
 
         axis, sign = _parse_quadrant(kw.get("quadrant", "all"))
         return ellipsoid_surface_path(P, S, np.asarray(kw["radii"], float), axis, sign,

@@ -1,6 +1,6 @@
 """What a computation writes, apart from the model: :class:`ShoulderData` (Pinocchio's model/data split).
 
-A :class:`~shoulder_pin.model.Model` is read-only after construction and may be shared by any number
+A :class:`~shoulder_pin.model.frozen.Model` is read-only after construction and may be shared by any number
 of threads. Everything an algorithm overwrites while it runs — Pinocchio's ``pin.Data``, the compiled
 path stage's workspaces, the GH-coordinate buffers, the pose QP's arrays and its active-set state —
 lives in a :class:`ShoulderData` made by :meth:`Model.create_data`::
@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import pinocchio as pin
 
 if TYPE_CHECKING:  # pragma: no cover
-    from shoulder_pin.model import Model
+    from shoulder_pin.model.frozen import Model
 
 __all__ = ["ShoulderData"]
 
@@ -34,7 +34,7 @@ T = TypeVar("T")
 
 
 class ShoulderData:
-    """The mutable state of computations on one :class:`~shoulder_pin.model.Model`.
+    """The mutable state of computations on one :class:`~shoulder_pin.model.frozen.Model`.
 
     Attributes:
         model: the model this data belongs to (a data object is never used with another model).

@@ -10,7 +10,7 @@ it, and :func:`check_urdf` compares Pinocchio's model with the file: every link'
 placement, axis and limits. Any difference raises :class:`~shoulder_pin.errors.ModelFileError` naming
 the element. :func:`load_urdf_checked` does the three steps.
 
-The file is parsed with :func:`~shoulder_pin.io.xml_safe.parse_model_xml`, which refuses any DOCTYPE,
+The file is parsed with :func:`~shoulder_pin.model.io.xml_safe.parse_model_xml`, which refuses any DOCTYPE,
 so Pinocchio's parser never sees a file with one.
 """
 
@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin.errors import ModelFileError
-from shoulder_pin.io.xml_safe import parse_model_xml
+from shoulder_pin.model.io.xml_safe import parse_model_xml
 
 __all__ = ["UrdfJoint", "UrdfLink", "UrdfSpec", "check_urdf", "load_urdf_checked", "read_urdf"]
 

@@ -36,10 +36,15 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin._input import real_array, real_number
-from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import PostureError, UnknownNameError
-from shoulder_pin.model import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
-from shoulder_pin.rotations import as_rotation_matrix, euler_from_matrix, matrix_from_euler, quaternion_from_matrix
+from shoulder_pin.model.data import ShoulderData
+from shoulder_pin.model.frozen import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
+from shoulder_pin.posture.rotations import (
+    as_rotation_matrix,
+    euler_from_matrix,
+    matrix_from_euler,
+    quaternion_from_matrix,
+)
 
 __all__ = [
     "ISB_SEQUENCES",
@@ -171,7 +176,7 @@ def posture_from_revolute(q: Any, model: Model | None = None) -> Posture:
 def forward_kinematics(model: Model, posture: Posture, data: ShoulderData | pin.Data | None = None) -> pin.Data:
     """Run Pinocchio forward kinematics and frame placements (thorax = world); returns the Pinocchio data.
 
-    ``data``: a :class:`~shoulder_pin.data.ShoulderData` of ``model`` (its ``pin``), a ``pin.Data`` of
+    ``data``: a :class:`~shoulder_pin.model.data.ShoulderData` of ``model`` (its ``pin``), a ``pin.Data`` of
     ``model.pin_spherical``, or None for the calling thread's own (:meth:`Model.thread_data`).
     """
     if data is None:

@@ -15,7 +15,8 @@ The latissimus dorsi's moving points add ``f_j · ∂P_j/∂q_elv · ∂q_elv/�
 property fails; there ``paths.corrections`` adds the rest of the exact gradient at the segment's two
 ends, pulling the end's body and, equal and opposite, the obstacle's body (see :func:`point_forces`).
 Where a path's length mixes wrap passes (two or more wrap objects, OpenSim's stale tangent points)
-``paths.extra_forces`` holds the rest, from the reverse pass of :mod:`shoulder_pin.kernels.path_adjoint`. Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
+``paths.extra_forces`` holds the rest, from the reverse pass of :mod:`shoulder_pin.kernels.path_adjoint`.
+Rows: SC x, y, z, AC x, y, z, GH x, y, z (each in the child body's frame), then,
 on request, elbow flexion and pronation–supination. Units: metres (N·m of moment per N of tension).
 The sum runs in the compiled :func:`shoulder_pin.kernels.arms.moment_arms_from_points`.
 """
@@ -26,9 +27,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from shoulder_pin.kernels.arms import moment_arms_from_points as kernel_moment_arms
-from shoulder_pin.model import JOINT_CHILD_BODY, Model
-from shoulder_pin.paths import MusclePaths, compute_paths
-from shoulder_pin.posture import Posture, forward_kinematics, joint_frames
+from shoulder_pin.model.frozen import JOINT_CHILD_BODY, Model
+from shoulder_pin.paths.assemble import MusclePaths, compute_paths
+from shoulder_pin.posture.pose import Posture, forward_kinematics, joint_frames
 
 __all__ = ["JOINT_ROWS", "moment_arms", "moment_arms_from_paths", "moment_arms_joint_angles", "point_forces"]
 
@@ -100,7 +101,7 @@ def moment_arms(model: Model, posture: Posture, *, include_forearm: bool = False
     """Moment arms ``−∂L/∂v`` (9, m) [m]: rows SC x,y,z, AC x,y,z, GH x,y,z in the child body frames.
 
     With ``include_forearm=True`` two more rows: elbow flexion and pronation–supination (about the
-    source's joint axes). ``mode``: the path mode of :func:`shoulder_pin.paths.compute_paths`
+    source's joint axes). ``mode``: the path mode of :func:`shoulder_pin.paths.assemble.compute_paths`
     ("shortest" for moment arms that equal −dL/dq exactly).
     """
     return moment_arms_from_paths(model, posture, compute_paths(model, posture, mode), include_forearm=include_forearm)

@@ -8,7 +8,7 @@ choice of where a wrap goes follows OpenSim 4.6's ``GeometryPath::applyWrapObjec
   points are removed; the candidate segments are the consecutive pairs of the current path, except the
   arc between two tangent points of one obstacle;
 * each candidate is wrapped and classified as the wrap object's ``wrapLine`` does (OpenSim's return
-  code, :data:`shoulder_pin.wrapping.MANDATORY` etc.): the first MANDATORY candidate is taken;
+  code, :data:`shoulder_pin.paths.reference.wrapping.MANDATORY` etc.): the first MANDATORY candidate is taken;
   otherwise, among the WRAPPED candidates, the one that lengthens the path least. OpenSim's ellipsoid
   is mandatory whenever it wraps; its sphere without a quadrant never is (always "wrapped"); its
   cylinder is mandatory when the segment cuts it and, with a quadrant, an end point is on the active
@@ -45,7 +45,8 @@ from finite differences of its own length by up to ~13 mm for Infraspinatus_I.
 
 Engines: :func:`compute_paths` runs the "opensim" mode in the compiled kernels of
 :mod:`shoulder_pin.kernels` (``engine="compiled"``, the default: :func:`path_workspace`, ~160 µs for 33
-muscles with the exact gradients on one thread, ~105 µs on two) or in the vectorised numpy code below (``engine="numpy"``, the reference the kernels are tested
+muscles with the exact gradients on one thread, ~105 µs on two) or in the vectorised numpy code below
+(``engine="numpy"``, the reference the kernels are tested
 against, ~7 ms). Both follow exactly the rules above. The kernels run the muscles on numba's threads
 where that is safe (:func:`shoulder_pin.kernels.workspace.parallel_available`; ``SHOULDER_PIN_THREADS=1``
 forces one thread), with the same results to the bit.
@@ -64,12 +65,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shoulder_pin.data import ShoulderData
 from shoulder_pin.errors import WrappingError
-from shoulder_pin.model import BODIES, FixedPoint, Model, MovingPoint
-from shoulder_pin.posture import Posture, forward_kinematics, opensim_gh_coordinates
-from shoulder_pin.wrap_ellipsoid import ellipsoid_core
-from shoulder_pin.wrapping import (
+from shoulder_pin.model.data import ShoulderData
+from shoulder_pin.model.frozen import BODIES, FixedPoint, Model, MovingPoint
+from shoulder_pin.paths.reference.wrap_ellipsoid import ellipsoid_core
+from shoulder_pin.paths.reference.wrapping import (
     INSIDE,
     MANDATORY,
     NO_WRAP,
@@ -78,6 +78,7 @@ from shoulder_pin.wrapping import (
     _parse_quadrant,
     _sphere_core,
 )
+from shoulder_pin.posture.pose import Posture, forward_kinematics, opensim_gh_coordinates
 
 __all__ = [
     "ENGINES",
@@ -352,7 +353,7 @@ def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engi
     ``engine="numpy"`` runs the vectorised numpy reference (its two-wrap gradient terms still come from
     the kernels' tape).
 
-    ``data``: the :class:`~shoulder_pin.data.ShoulderData` to compute in (default: the calling thread's).
+    ``data``: the :class:`~shoulder_pin.model.data.ShoulderData` to compute in (default: the calling thread's).
     """
     if engine not in ENGINES:
         raise WrappingError(f"unknown path engine {engine!r}; valid engines are: {', '.join(ENGINES)}")
@@ -588,7 +589,7 @@ class GHCoordinates:
         self.q, self.rates, self._work = np.zeros(3), np.zeros((3, 3)), np.zeros((5, 3, 3))
 
     def __call__(self, R_gh: np.ndarray, posture: Posture | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, ∂q/∂ω)`` as :func:`shoulder_pin.posture.opensim_gh_coordinates` (buffers)."""
+        """``(q, ∂q/∂ω)`` as :func:`shoulder_pin.posture.pose.opensim_gh_coordinates` (buffers)."""
         if not self._kernel(R_gh, *self.axes, *self.range, self.q, self.rates, self._work):
             # G (nearly) singular, shoulder_elv at the coordinate's own singularity: the numpy reference
             # whole (its pseudo-inverse; there the last digits of q decide the branch, so q is taken too)

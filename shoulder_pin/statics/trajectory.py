@@ -19,9 +19,8 @@ import pinocchio as pin
 
 from shoulder_pin.errors import OptionError
 from shoulder_pin.fileio import write_text_atomic
-from shoulder_pin.loads import Load
-from shoulder_pin.model import Model
-from shoulder_pin.posture import Posture
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.posture.pose import Posture
 from shoulder_pin.statics import (
     LP_CRITERIA,
     StaticSolution,
@@ -30,6 +29,7 @@ from shoulder_pin.statics import (
     solve_pose,
     solve_problem,
 )
+from shoulder_pin.statics.loads import Load
 
 __all__ = ["TrajectoryResult", "solve_trajectory", "trajectory_rates"]
 

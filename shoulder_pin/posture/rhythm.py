@@ -28,9 +28,9 @@ import numpy as np
 
 from shoulder_pin._input import real_number
 from shoulder_pin.errors import PostureError
-from shoulder_pin.model import Model
-from shoulder_pin.posture import Posture, anatomical_axes, posture_from_rotations
-from shoulder_pin.rotations import matrix_from_euler
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.posture.pose import Posture, anatomical_axes, posture_from_rotations
+from shoulder_pin.posture.rotations import matrix_from_euler
 
 __all__ = [
     "CLAVICLE_REST_DEG",

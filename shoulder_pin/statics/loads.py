@@ -22,8 +22,8 @@ import pinocchio as pin
 from shoulder_pin._input import real_array, real_number
 from shoulder_pin.errors import LoadError, UnknownNameError
 from shoulder_pin.kernels.arms import add_generalized_force
-from shoulder_pin.model import BODIES, Model
-from shoulder_pin.posture import joint_frames
+from shoulder_pin.model.frozen import BODIES, Model
+from shoulder_pin.posture.pose import joint_frames
 
 __all__ = [
     "FRAMES",
@@ -118,7 +118,8 @@ class Wrench:
 Load = Union[HandLoad, PointForce, Wrench]
 
 
-def applied_forces(model: Model, data: pin.Data, loads: tuple[Load, ...] | list[Load]) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+def applied_forces(model: Model, data: pin.Data,
+                   loads: tuple[Load, ...] | list[Load]) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
     """Each load as ``(body index, point, force, couple)`` in the thorax frame (after kinematics)."""
     out = []
     for load in loads:
