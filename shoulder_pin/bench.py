@@ -20,6 +20,7 @@ from shoulder_pin.model.frozen import Model
 from shoulder_pin.olo.study import run_olo_study
 from shoulder_pin.olo.sweeps import sweep_many
 from shoulder_pin.paths.assemble import compute_paths
+from shoulder_pin.paths.reference import compute_paths_reference
 from shoulder_pin.realtime.solver import RealtimeSolver
 from shoulder_pin.solvers import ProxQPSolver
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
@@ -174,7 +175,7 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     stages["solve_end_to_end"] = percentiles_us(_time(lambda p: solve(model, p, loads), postures))
     say("numpy reference paths")
     sample = postures[:: max(1, len(postures) // 50)]
-    stages["numpy_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p, engine="numpy"), sample))
+    stages["numpy_paths"] = percentiles_us(_time(lambda p: compute_paths_reference(model, p), sample))
     stages["shortest_paths"] = percentiles_us(_time(lambda p: compute_paths(model, p, "shortest"), sample))
     problems = [build_problem(model, p, loads, opts, paths=pa) for p, pa in pairs[:: max(1, len(pairs) // 50)]]
     qp0 = problems[0].qp

@@ -17,6 +17,16 @@ REFERENCE = REPO.parent / "shared" / "reference"
 SETH_OSIM = REFERENCE / "seth2019-thoracoscapular" / "ThoracoscapularShoulderModel.osim"
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Tests marked ``slow`` (long fuzz draws, heavy sweeps) run only when selected: ``pytest -m slow``."""
+    if "slow" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: run with -m slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
 @pytest.fixture(scope="session")
 def model():
     return load_model()

@@ -1,7 +1,7 @@
 """The compiled hot path against the numpy reference: paths, GH coordinates, moment arms, capacity, the QP
 fill, the active-set solve, the real-time tick along a trajectory, and its steady-state allocations.
 
-Every comparison is with the readable reference (``engine="numpy"``, ``opensim_gh_coordinates``,
+Every comparison is with the readable reference (``compute_paths_reference``, ``opensim_gh_coordinates``,
 ``moment_arms_from_paths``, ``muscle_capacity``, ``generalized_force``, ``build_problem``, ProxSuite,
 ``solve``); tolerances are round-off unless a comment says why not.
 """
@@ -25,6 +25,7 @@ from shoulder_pin.model.frozen import BODIES, JOINT_CHILD_BODY
 from shoulder_pin.muscles.hill import fibre_state, hill_parameters, muscle_capacity
 from shoulder_pin.paths.arms import moment_arms_from_paths
 from shoulder_pin.paths.assemble import compute_paths, gh_coordinates, path_workspace
+from shoulder_pin.paths.reference import compute_paths_reference
 from shoulder_pin.posture.pose import (
     _axis_rotation,
     forward_kinematics,
@@ -78,7 +79,7 @@ def postures(model):
 
 @pytest.fixture(scope="module")
 def numpy_paths(model, postures):
-    return [compute_paths(model, p, engine="numpy") for p in postures]
+    return [compute_paths_reference(model, p) for p in postures]
 
 
 # -- 1. path engines -----------------------------------------------------------------------------------
@@ -88,7 +89,7 @@ def test_compiled_paths_equal_numpy_reference(model, postures, numpy_paths):
     n_two_wrap_stale = 0
     topologies = set()
     for k, (p, ref) in enumerate(zip(postures, numpy_paths)):
-        got = compute_paths(model, p, engine="compiled")
+        got = compute_paths(model, p)
         np.testing.assert_allclose(got.lengths, ref.lengths, rtol=0, atol=1e-12, err_msg=f"posture {k}")
         assert got.wrapped == ref.wrapped, k
         np.testing.assert_allclose(got.gh_coordinates, ref.gh_coordinates, rtol=0, atol=1e-12)
@@ -708,7 +709,7 @@ def test_compiled_shortest_mode_equals_numpy_reference(model):
     rng = np.random.default_rng(5)
     for _ in range(8):
         p = model.rhythm_posture(rng.uniform(0, 150), rng.uniform(-20, 100), rng.uniform(-40, 40))
-        a, b = compute_paths(model, p, "shortest"), compute_paths(model, p, "shortest", engine="numpy")
+        a, b = compute_paths(model, p, "shortest"), compute_paths_reference(model, p, "shortest")
         np.testing.assert_allclose(a.lengths, b.lengths, rtol=0, atol=1e-12)
         assert a.wrapped == b.wrapped
         for x, y in zip(a.points, b.points):

@@ -9,7 +9,6 @@ segments where round-off decides between the geodesic and the hybrid fallback.
 
 from __future__ import annotations
 
-import inspect
 from itertools import groupby
 
 import numpy as np
@@ -19,6 +18,7 @@ from scipy.special import ellipe, ellipeinc
 from shoulder_pin.bench import trajectory
 from shoulder_pin.kernels import wrap_ellipsoid as K
 from shoulder_pin.paths import assemble as paths
+from shoulder_pin.paths.reference import compute_paths_reference
 from shoulder_pin.paths.reference.wrap_ellipsoid import ellipsoid_core
 from shoulder_pin.paths.reference.wrapping import INSIDE, MANDATORY, NO_WRAP, _parse_quadrant
 
@@ -260,13 +260,12 @@ def library_segments(model):
                         for i in range(len(P)))
         return original(key, P, S, dims)
 
-    numpy_engine = {"engine": "numpy"} if "engine" in inspect.signature(paths.compute_paths).parameters else {}
     postures = trajectory(model, 30) + [model.rhythm_posture(e, plane) for e in (0.0, 60.0, 150.0)
                                         for plane in (-20.0, 30.0, 80.0)]
     paths._wrap_rows = record
     try:
         for posture in postures:
-            paths.compute_paths(model, posture, **numpy_engine)
+            compute_paths_reference(model, posture)
     finally:
         paths._wrap_rows = original
     assert rows, "no ellipsoid segment recorded (paths._wrap_rows not used?)"
@@ -356,7 +355,7 @@ def shortest_segments(model):
     paths._wrap_rows = record
     try:
         for posture in postures:
-            paths.compute_paths(model, posture, "shortest", engine="numpy")
+            compute_paths_reference(model, posture, "shortest")
     finally:
         paths._wrap_rows = original
     assert rows, "no geodesic ellipsoid segment recorded (paths._wrap_rows not used?)"

@@ -24,7 +24,6 @@ ill-posed, and there the tolerance is stated, not 1e-12:
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import numpy as np
@@ -33,6 +32,7 @@ import pytest
 from shoulder_pin.bench import trajectory
 from shoulder_pin.kernels import wrap_sphere_cylinder as K
 from shoulder_pin.paths import assemble as PATHS
+from shoulder_pin.paths.reference import compute_paths_reference
 from shoulder_pin.paths.reference import wrapping as W
 
 QUADRANTS = ("all", "+x", "-x", "+y", "-y", "+z", "-z", "x", "Y")
@@ -301,14 +301,12 @@ def library_segments(model):
             calls.append((key, P.copy(), S.copy(), dims.copy()))
         return original(key, P, S, dims)
 
-    params = inspect.signature(PATHS.compute_paths).parameters
-    kw = {"engine": "numpy"} if "engine" in params else {}  # the numpy reference calls _wrap_rows
     postures = trajectory(model, 30) + [model.rhythm_posture(e, p) for e in (0.0, 45.0, 90.0, 150.0)
                                         for p in (-20.0, 40.0, 100.0)]
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(PATHS, "_wrap_rows", record)
         for posture in postures:
-            PATHS.compute_paths(model, posture, **kw)
+            compute_paths_reference(model, posture)  # the numpy reference calls _wrap_rows
     kinds = {key[0] for key, *_ in calls}
     assert kinds == {"sphere", "cylinder"}, f"recorded wraps over {kinds} only"
     return calls

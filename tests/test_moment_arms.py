@@ -9,6 +9,7 @@ import pytest
 from shoulder_pin.muscles.hill import muscle_capacity
 from shoulder_pin.paths.arms import moment_arms
 from shoulder_pin.paths.assemble import compute_paths
+from shoulder_pin.paths.reference import compute_paths_reference
 from shoulder_pin.posture.pose import anatomical_axes
 from shoulder_pin.posture.rhythm import _DSEM
 
@@ -70,7 +71,7 @@ def test_extra_forces_only_where_the_length_mixes_passes(model, postures):
     assert np.all(np.isfinite(P)) and np.all(np.isfinite(f)) and np.all((body >= 0) & (body < 7))
     shortest = compute_paths(model, p, "shortest")
     assert not shortest.extra_forces or len(shortest.extra_forces[0]) == 0
-    numpy_paths = compute_paths(model, p, engine="numpy")
+    numpy_paths = compute_paths_reference(model, p)
     np.testing.assert_allclose(moment_arms_from_paths(model, p, numpy_paths), moment_arms_from_paths(model, p, paths),
                                rtol=0, atol=1e-10)
 

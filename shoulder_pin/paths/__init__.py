@@ -12,7 +12,6 @@ from shoulder_pin.paths.arms import (  # noqa: F401
     point_forces,
 )
 from shoulder_pin.paths.assemble import (  # noqa: F401
-    ENGINES,
     PATH_MODES,
     MusclePaths,
     PathPlan,
@@ -24,7 +23,6 @@ from shoulder_pin.paths.assemble import (  # noqa: F401
 )
 
 __all__ = [
-    "ENGINES",
     "JOINT_ROWS",
     "MusclePaths",
     "PATH_MODES",

@@ -44,9 +44,9 @@ stale ground locations, applied at the latest local locations) is the envelope f
 from finite differences of its own length by up to ~13 mm for Infraspinatus_I.
 
 Engines: :func:`compute_paths` runs the "opensim" mode in the compiled kernels of
-:mod:`shoulder_pin.kernels` (``engine="compiled"``, the default: :func:`path_workspace`, ~160 µs for 33
+:mod:`shoulder_pin.kernels` (:func:`compute_paths`: :func:`path_workspace`, ~160 µs for 33
 muscles with the exact gradients on one thread, ~105 µs on two) or in the vectorised numpy code below
-(``engine="numpy"``, the reference the kernels are tested
+(:func:`reference_paths`, the reference the kernels are tested
 against, ~7 ms). Both follow exactly the rules above. The kernels run the muscles on numba's threads
 where that is safe (:func:`shoulder_pin.kernels.workspace.parallel_available`; ``SHOULDER_PIN_THREADS=1``
 forces one thread), with the same results to the bit.
@@ -81,7 +81,6 @@ from shoulder_pin.paths.reference.wrapping import (
 from shoulder_pin.posture.pose import Posture, forward_kinematics, opensim_gh_coordinates
 
 __all__ = [
-    "ENGINES",
     "PATH_MODES",
     "MusclePaths",
     "PathPlan",
@@ -332,13 +331,11 @@ def _path_lengths(node_lists: list[list[int]], seen: np.ndarray, arc: np.ndarray
 PATH_MODES = ("opensim", "shortest")
 
 
-#: path-stage engines of :func:`compute_paths`
-ENGINES = ("compiled", "numpy")
-
-
-def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engine: str = "compiled",
+def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *,
                   data: ShoulderData | None = None) -> MusclePaths:
-    """All muscle paths at ``posture`` (see the module docstring for the wrapping rules).
+    """All muscle paths at ``posture`` (see the module docstring for the wrapping rules), computed by the
+    numba kernels of :mod:`shoulder_pin.kernels` (equal to the numpy reference,
+    :func:`shoulder_pin.paths.reference.compute_paths_reference`, to round-off, ~60× faster).
 
     ``mode="opensim"`` (default) reproduces OpenSim 4.6's lengths (to 0.01 mm): its ellipsoid
     algorithm, its cylinder iterates and its cached first-pass tangent points in two-wrap paths. Those
@@ -348,22 +345,20 @@ def compute_paths(model: Model, posture: Posture, mode: str = "opensim", *, engi
     makes every wrap an exact geodesic with fresh tangent points (lengths differ from OpenSim's by up
     to ~8 mm in the two-wrap paths); slower.
 
-    ``engine="compiled"`` (default) runs the "opensim" mode in the numba kernels of
-    :mod:`shoulder_pin.kernels` (the same rules, equal to the numpy reference to round-off, ~60× faster);
-    ``engine="numpy"`` runs the vectorised numpy reference (its two-wrap gradient terms still come from
-    the kernels' tape).
-
     ``data``: the :class:`~shoulder_pin.model.data.ShoulderData` to compute in (default: the calling thread's).
     """
-    if engine not in ENGINES:
-        raise WrappingError(f"unknown path engine {engine!r}; valid engines are: {', '.join(ENGINES)}")
+    if mode not in PATH_MODES:
+        raise WrappingError(f"unknown path mode {mode!r}; valid modes are: {', '.join(PATH_MODES)}")
+    return _compiled_paths(model, posture, mode, data=data)
+
+
+def reference_paths(model: Model, posture: Posture, mode: str = "opensim", *,
+                    data: ShoulderData | None = None) -> MusclePaths:
+    """:func:`compute_paths` by the vectorised numpy reference (its two-wrap gradient terms still come from
+    the kernels' tape); public as :func:`shoulder_pin.paths.reference.compute_paths_reference`."""
     if mode == "opensim":
-        if engine == "compiled":
-            return _compiled_paths(model, posture, data=data)
         return _compute_paths(model, posture, data=data)
     if mode == "shortest":
-        if engine == "compiled":
-            return _compiled_paths(model, posture, "shortest", data=data)
         return _compute_paths(model, posture, stale_points=False, multi_wrap_cylinder="geodesic",
                               ellipsoid_method="geodesic", pass_tol=_SHORTEST_PASS_TOL, max_passes=_SHORTEST_MAX_PASSES,
                               data=data)

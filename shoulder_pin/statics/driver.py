@@ -80,6 +80,7 @@ class QPDriver:
         self._W, self._S, self._r = np.zeros((k, n)), np.zeros((k, k)), np.zeros(k)
         self._factor_state = np.zeros(1, dtype=np.int64)
         self._Ax = np.zeros(n_eq)
+        self._gap = np.zeros(n)
         self.method = ""
         self.n_active_set = 0
         self.max_changes = ACTIVE_SET_MAX_CHANGES  # active-set corrections per solve before ProxSuite
@@ -138,7 +139,7 @@ class QPDriver:
         """The checks of every answer: ``x`` finite, within its bounds to :data:`BOUND_TOL` and in
         equilibrium to :data:`RESIDUAL_TOL` (NaN-safe); sets :attr:`residual`."""
         pr, x = self.problem, self.x
-        if not np.isfinite(x).all():
+        if not math.isfinite(float(x.sum())):  # a NaN or inf anywhere (no temporaries)
             self.residual = math.nan
             return False
         if pr.n_eq:
@@ -150,7 +151,12 @@ class QPDriver:
             self.residual = 0.0
         if not self.residual <= RESIDUAL_TOL:
             return False
-        return bool(np.all(x >= pr.lb - BOUND_TOL)) and bool(np.all(x <= pr.ub + BOUND_TOL))
+        gap = self._gap  # x − lb and ub − x into one buffer: ≥ −BOUND_TOL (−inf − x and inf − x are ±inf)
+        np.subtract(x, pr.lb, out=gap)
+        if not float(gap.min()) >= -BOUND_TOL:
+            return False
+        np.subtract(pr.ub, x, out=gap)
+        return float(gap.min()) >= -BOUND_TOL
 
     def forget(self) -> None:
         """Drop the warm start (the next solve starts from ProxSuite's cold start)."""
