@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
@@ -99,6 +100,11 @@ _SHORTEST_PASS_TOL, _SHORTEST_MAX_PASSES = 1e-12, 200
 _KINDS = ("sphere", "cylinder", "ellipsoid")
 
 
+def _empty(*shape: int, dtype: type = float) -> Callable[[], np.ndarray]:
+    """A ``default_factory`` of an empty array (:class:`PathPlan`'s derived arrays: ``path_plan`` sets them all)."""
+    return lambda: np.zeros(shape, dtype=dtype)
+
+
 @dataclass(frozen=True)
 class PathPlan:
     """Per-model arrays that do not change with posture (built once, cached on the model).
@@ -115,19 +121,19 @@ class PathPlan:
     wrap_methods: tuple[tuple[str, ...], ...]  # method per wrap (cylinders: "iterated" / "opensim")
     obstacle_body: dict[str, int]
     # --- derived arrays (posture independent) used by compute_paths
-    slot_offset: np.ndarray = field(repr=False, default=None)  # (m+1,) first wrap slot of each muscle
-    slot_group: np.ndarray = field(repr=False, default=None)  # (G,) index into `groups`
-    slot_obstacle: np.ndarray = field(repr=False, default=None)  # (G,) index into `obstacle_names`
+    slot_offset: np.ndarray = field(repr=False, default_factory=_empty(0, dtype=int))  # (m+1,) first wrap slot of each muscle
+    slot_group: np.ndarray = field(repr=False, default_factory=_empty(0, dtype=int))  # (G,) index into `groups`
+    slot_obstacle: np.ndarray = field(repr=False, default_factory=_empty(0, dtype=int))  # (G,) index into `obstacle_names`
     slot_active: tuple = field(repr=False, default=())  # (G,) obstacle active
-    slot_dims: np.ndarray = field(repr=False, default=None)  # (G, 3): radius, length | radii
+    slot_dims: np.ndarray = field(repr=False, default_factory=_empty(0, 3, dtype=float))  # (G, 3): radius, length | radii
     groups: tuple = field(repr=False, default=())  # (kind, axis, sign, method)
     obstacle_names: tuple = field(repr=False, default=())
-    obstacle_body_idx: np.ndarray = field(repr=False, default=None)  # (O,)
-    obstacle_rotation: np.ndarray = field(repr=False, default=None)  # (O, 3, 3) in its body
-    obstacle_translation: np.ndarray = field(repr=False, default=None)  # (O, 3) in its body
-    node_body: np.ndarray = field(repr=False, default=None)  # (P + 2G,) body index of every node
-    moving_index: np.ndarray = field(repr=False, default=None)  # (K,) point index of moving points
-    moving_lin: np.ndarray = field(repr=False, default=None)  # (4, K, 3): x0, y0, slope, scale
+    obstacle_body_idx: np.ndarray = field(repr=False, default_factory=_empty(0, dtype=int))  # (O,)
+    obstacle_rotation: np.ndarray = field(repr=False, default_factory=_empty(0, 3, 3, dtype=float))  # (O, 3, 3) in its body
+    obstacle_translation: np.ndarray = field(repr=False, default_factory=_empty(0, 3, dtype=float))  # (O, 3) in its body
+    node_body: np.ndarray = field(repr=False, default_factory=_empty(0, dtype=int))  # (P + 2G,) body index of every node
+    moving_index: np.ndarray = field(repr=False, default_factory=_empty(0, dtype=int))  # (K,) point index of moving points
+    moving_lin: np.ndarray = field(repr=False, default_factory=_empty(4, 0, 3, dtype=float))  # (4, K, 3): x0, y0, slope, scale
     moving_error: str = ""  # a moving point compute_paths cannot evaluate (raised per call)
 
 
@@ -144,9 +150,12 @@ def path_plan(model: Model, multi_wrap_cylinder: str = "iterated", ellipsoid_met
 
 def _build_path_plan(model: Model, multi_wrap_cylinder: str, ellipsoid_method: str | None) -> PathPlan:
     body_idx = {b: i for i, b in enumerate(BODIES)}
-    bodies, local, moving, per_muscle = [], [], [], []
+    bodies: list[int] = []
+    local: list[np.ndarray] = []
+    moving: list[tuple[int, MovingPoint]] = []
+    per_muscle: list[tuple[int, ...]] = []
     for m in model.muscles:
-        idx = []
+        idx: list[int] = []
         for p in m.points:
             idx.append(len(bodies))
             bodies.append(body_idx[p.body])
@@ -178,12 +187,12 @@ def _build_path_plan(model: Model, multi_wrap_cylinder: str, ellipsoid_method: s
     groups: list[tuple] = []
     slot_group, slot_obstacle, slot_active, slot_dims = [], [], [], []
     for names, methods in zip(muscle_wraps, wrap_methods):
-        for name, method in zip(names, methods):
+        for name, meth in zip(names, methods):
             ob = model.obstacles[name]
             if ob.kind not in _KINDS:
                 raise WrappingError(f"obstacle {name}: unknown kind {ob.kind!r}")
             axis, sign = _parse_quadrant(ob.quadrant)
-            key = (ob.kind, axis, sign, method)
+            key = (ob.kind, axis, sign, meth)
             if key not in groups:
                 groups.append(key)
             slot_group.append(groups.index(key))
@@ -466,7 +475,7 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
 
     while waiting:
         # skip wraps over inactive obstacles (OpenSim: result noWrap, the old tangent points removed)
-        done = []
+        done: list[int] = []
         for m in list(waiting):
             while m in waiting and not slot_active[woff[m] + order[m][pos[m]]]:
                 w1 = n_pts + 2 * (woff[m] + order[m][pos[m]])
@@ -480,7 +489,11 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
         need = [slot_group[woff[m] + order[m][pos[m]]] for m in waiting]
         group = max(set(need), key=lambda k: (need.count(k), -k))
         now = [m for m, k in zip(waiting, need) if k == group]
-        req_g, req_j, req_a, req_b, stage = [], [], [], [], []
+        req_g: list[int] = []
+        req_j: list[int] = []
+        req_a: list[int] = []
+        req_b: list[int] = []
+        stage: list[tuple[int, int, int, int]] = []
         for m in now:
             g = woff[m] + order[m][pos[m]]
             w1 = n_pts + 2 * g
@@ -542,10 +555,10 @@ def _compute_paths(model: Model, posture: Posture, *, stale_points: bool = True,
             end_of_pass(done)
 
     counts = [len(p) for p in paths]
-    nodes = np.fromiter((x for p in paths for x in p), dtype=np.int64, count=sum(counts))
-    for x in nodes[nodes >= n_pts].tolist():
+    node_ids = np.fromiter((x for p in paths for x in p), dtype=np.int64, count=sum(counts))
+    for x in node_ids[node_ids >= n_pts].tolist():
         see(x)
-    return _result(model, plan, nodes, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t, q_elv=q_gh[1],
+    return _result(model, plan, node_ids, counts, seen, fresh, arc, world_rate, q_gh, dq_dw, R, t, q_elv=q_gh[1],
                    stale=stale_points, data=data)
 
 
@@ -555,7 +568,7 @@ def new_path_workspace(model: Model, mode: str = "opensim"):
 
     if mode == "opensim":
         plan = path_plan(model)
-        kwargs = {"pass_tol": _PASS_TOL, "max_passes": _MAX_PASSES}
+        kwargs: dict[str, Any] = {"pass_tol": _PASS_TOL, "max_passes": _MAX_PASSES}
     elif mode == "shortest":
         plan = path_plan(model, "geodesic", "geodesic")
         kwargs = {"stale_points": False, "pass_tol": _SHORTEST_PASS_TOL, "max_passes": _SHORTEST_MAX_PASSES}
@@ -584,8 +597,10 @@ class GHCoordinates:
         axes = [np.asarray(a, dtype=float) for a in model.coordinates["shoulder_elv"]["axes"]]
         if not (np.allclose(axes[0], [0, 1, 0]) and np.allclose(axes[1], [-1, 0, 0])):
             raise WrappingError("GH coordinate axes of this model are not (Y, −X, a3); not supported")
-        self.axes = tuple(np.ascontiguousarray(a) for a in axes)
-        self.range = tuple(float(x) for x in model.coordinates["shoulder_elv"]["range"])
+        a1, a2, a3 = (np.ascontiguousarray(a) for a in axes)
+        self.axes = (a1, a2, a3)
+        lo, hi = model.coordinates["shoulder_elv"]["range"]
+        self.range = (float(lo), float(hi))
         self.q, self.rates, self._work = np.zeros(3), np.zeros((3, 3)), np.zeros((5, 3, 3))
 
     def __call__(self, R_gh: np.ndarray, posture: Posture | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -645,7 +660,7 @@ def _gradient_corrections(data: ShoulderData, plan: PathPlan, nodes: np.ndarray,
 
     ws = data.buffer(("gradient_workspace", id(plan), stale),
                      lambda: PathWorkspace(plan, stale_points=stale) if kernel_supports(plan) else False)
-    if ws is False:
+    if not isinstance(ws, PathWorkspace):  # False: the compiled stage cannot take this plan
         return np.zeros_like(seen), np.full(len(seen), -1, dtype=np.int64), ()
     if ws.tape_muscle.any():
         ws.run(np.ascontiguousarray(R), np.ascontiguousarray(t), q_elv)

@@ -30,7 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -167,8 +167,8 @@ def posture_from_revolute(q: Any, model: Model | None = None) -> Posture:
     arr = real_array(q, "revolute q", "11 finite angles [rad]")
     if arr.shape != (11,) or not np.all(np.isfinite(arr)):
         raise PostureError(f"revolute q: expected 11 finite angles [rad], got {arr!r}")
-    rots = [matrix_from_euler(_URDF_SEQUENCES[j], arr[3 * i: 3 * i + 3]) for i, j in enumerate(BALL_JOINTS)]
-    return posture_from_rotations(*rots, arr[9], arr[10], model=model)
+    sc, ac, gh = (matrix_from_euler(_URDF_SEQUENCES[j], arr[3 * i: 3 * i + 3]) for i, j in enumerate(BALL_JOINTS))
+    return posture_from_rotations(sc, ac, gh, arr[9], arr[10], model=model)
 
 
 # -- kinematics --------------------------------------------------------------------------------------
@@ -331,7 +331,14 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
 
 
-def opensim_gh_coordinates(model: Model, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
+class _HasGH(Protocol):
+    """What :func:`opensim_gh_coordinates` reads of a posture: its GH rotation (humerus in scapula) (3, 3)."""
+
+    @property
+    def gh(self) -> np.ndarray: ...
+
+
+def opensim_gh_coordinates(model: Model, posture: Posture | _HasGH) -> tuple[np.ndarray, np.ndarray]:
     """The source's GlenoHumeral coordinates (plane_elv, shoulder_elv, axial_rot) [rad] of a posture.
 
     The source's joint is ``R_gh = Rot(a1, q1) Rot(a2, q2) Rot(a3, q3)`` (successive body-fixed
