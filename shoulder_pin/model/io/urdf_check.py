@@ -19,6 +19,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, overload
 from xml.etree.ElementTree import Element
 
 import numpy as np
@@ -112,6 +113,12 @@ class _Reader:
     def number(self, elem: Element, attr: str, where: str, valid: str, default: float | None = None) -> float:
         return float(self.floats(elem, attr, 1, where, valid, None if default is None else (default,))[0])
 
+    @overload
+    def child(self, elem: Element, tag: str, where: str, required: Literal[True]) -> Element: ...
+
+    @overload
+    def child(self, elem: Element, tag: str, where: str, required: bool) -> Element | None: ...
+
     def child(self, elem: Element, tag: str, where: str, required: bool) -> Element | None:
         found = elem.findall(tag)
         if len(found) > 1:
@@ -154,12 +161,12 @@ class _Reader:
         where = f"joint {name!r}"
         if kind not in _JOINT_TYPES:
             raise self.fail(where, f"type={kind!r}; expected one of {', '.join(_JOINT_TYPES)}")
-        links = []
+        links: list[str] = []
         for tag in ("parent", "child"):
-            el = self.child(elem, tag, where, required=True)
-            if not el.get("link"):
+            link_name = self.child(elem, tag, where, required=True).get("link")
+            if not link_name:
                 raise self.fail(f"{where} <{tag}>", "the link attribute is missing or empty; expected a link name")
-            links.append(el.get("link"))
+            links.append(link_name)
         origin = self.origin(elem, where)
         axis = np.array([1.0, 0.0, 0.0])
         axis_el = self.child(elem, "axis", where, required=False)
@@ -253,7 +260,7 @@ def read_urdf(path: str | Path) -> UrdfSpec:
     return UrdfSpec(path, links, joints, roots[0], body_of, placement_of)
 
 
-def _close(a: np.ndarray, b: np.ndarray) -> bool:
+def _close(a: np.ndarray | float, b: np.ndarray | float) -> bool:
     a, b = np.asarray(a, float), np.asarray(b, float)
     return bool(np.all(np.abs(a - b) <= _ATOL + _RTOL * np.maximum(np.abs(a), np.abs(b))))
 
