@@ -229,16 +229,16 @@ def _path_jumps(model: Any, args: argparse.Namespace) -> list[dict[str, Any]]:
     from shoulder_pin.paths.assemble import compute_paths
 
     els = _range(args.sweep, "--sweep")
-    L, A = [], []
+    L: list[np.ndarray] = []
+    A: list[np.ndarray] = []
     for e in els:
         p = model.rhythm_posture(e, args.plane, args.axial)
         paths = compute_paths(model, p)
         L.append(paths.lengths)
         A.append(moment_arms_from_paths(model, p, paths))
-    L, A = np.array(L), np.array(A)
     jumps = []
-    d2 = np.abs(np.diff(L, 2, axis=0))  # a kink or step shows in the second difference
-    arm_step = np.abs(np.diff(A, axis=0)).max(axis=1)
+    d2 = np.abs(np.diff(np.array(L), 2, axis=0))  # a kink or step shows in the second difference
+    arm_step = np.abs(np.diff(np.array(A), axis=0)).max(axis=1)
     for i, name in enumerate(model.muscle_names):
         k = int(np.argmax(d2[:, i]))
         if d2[k, i] > 5e-5:

@@ -26,8 +26,8 @@ def _json(obj: Any) -> str:
     return json.dumps(to_jsonable(obj), indent=1, allow_nan=False)
 
 
-def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float], muscles: Sequence[str],
-               masses: Sequence[float], out_dir: str | Path, *, step_deg: float = 1.0, resume: bool = False,
+def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float] | np.ndarray, muscles: Sequence[str],
+               masses: Sequence[float] | np.ndarray, out_dir: str | Path, *, step_deg: float = 1.0, resume: bool = False,
                plane: float = 0.0, plots: bool = True, progress: Callable[[int], None] | None = None,
                workers: int = 1, **options: Any) -> dict[str, Any]:
     """Per muscle and posture: OLO, regions, max activation, validity; the cluster fit; CSV/JSON/PNG."""
@@ -44,7 +44,7 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
         cluster = olo_cluster(model, postures, muscle, study.masses, x=x, sweeps=study.sweeps)
         per_posture = []
         for i in range(len(postures)):
-            per_load = []
+            per_load: list[dict[str, Any]] = []
             for j, m in enumerate(study.masses):
                 res = optimal_load_orientation(study.sweeps[i][j], muscle, model)
                 per_load.append({"mass_kg": m, "olo_deg": res.olo_deg, "regions": [list(r) for r in res.regions],
@@ -82,7 +82,7 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
     return json.loads(_json(report))
 
 
-def training_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float], mass_kg: float,
+def training_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float] | np.ndarray, mass_kg: float,
                     out_dir: str | Path, *, plane: float = 0.0, step_deg: float = 1.0,
                     masses: Sequence[float] | None = None, plots: bool = True,
                     progress: Callable[[int], None] | None = None, **options: Any) -> dict[str, Any]:
@@ -99,20 +99,21 @@ def training_report(model: Model, postures: Sequence[Posture], elevations: Seque
         writer.writerow([n, repr(float(w)), repr(float(o)), "" if not np.isfinite(p) else repr(float(p)), bool(v)])
     write_text_atomic(out / "training.csv", buf.getvalue())
     if masses:
-        by_load = {"masses_kg": list(masses), "weight_lifting": {}, "olo": {}}
+        by_weight_lifting: dict[str, list[float]] = {}
+        by_olo: dict[str, list[float]] = {}
         for m in masses:
             c = training_comparison(model, postures, m, step_deg=step_deg, **options)
             for n, w, o in zip(c.muscles, c.weight_lifting, c.olo):
-                by_load["weight_lifting"].setdefault(n, []).append(float(w))
-                by_load["olo"].setdefault(n, []).append(float(o))
-        result["by_load"] = by_load
+                by_weight_lifting.setdefault(n, []).append(float(w))
+                by_olo.setdefault(n, []).append(float(o))
+        result["by_load"] = {"masses_kg": list(masses), "weight_lifting": by_weight_lifting, "olo": by_olo}
         if plots:
             from shoulder_pin.plots import plot_activation_vs_load
 
             plot_activation_vs_load(out / "activation_vs_load_olo.png", masses,
-                                    {n: np.array(v) for n, v in by_load["olo"].items()}, "OLO loading")
+                                    {n: np.array(v) for n, v in by_olo.items()}, "OLO loading")
             plot_activation_vs_load(out / "activation_vs_load_weight_lifting.png", masses,
-                                    {n: np.array(v) for n, v in by_load["weight_lifting"].items()}, "weight lifting")
+                                    {n: np.array(v) for n, v in by_weight_lifting.items()}, "weight lifting")
     if plots:
         from shoulder_pin.plots import plot_training_bars
 

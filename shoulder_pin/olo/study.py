@@ -17,7 +17,7 @@ import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, cast
 
 import numpy as np
 
@@ -52,7 +52,7 @@ class StudyResult:
     rejected: tuple[tuple[str, str], ...] = field(default=())  # (checkpoint path, why) recomputed on resume
 
 
-def _key(postures: Sequence[Posture], masses: Sequence[float], step_deg: float, options: dict[str, Any]) -> str:
+def _key(postures: Sequence[Posture], masses: Sequence[float] | np.ndarray, step_deg: float, options: dict[str, Any]) -> str:
     payload = {"masses": [float(m) for m in masses], "step_deg": float(step_deg),
                "options": {k: str(v) for k, v in sorted(options.items())},
                "q": [np.round(p.q, 12).tolist() for p in postures]}
@@ -61,7 +61,9 @@ def _key(postures: Sequence[Posture], masses: Sequence[float], step_deg: float, 
 
 def _save_atomic(path: Path, **arrays: np.ndarray) -> None:
     with atomic_target(path, suffix=".npz") as tmp:
-        np.savez(tmp, **arrays)
+        # numpy's stub refuses **dict[str, ndarray] since a key could be "allow_pickle" (numpy >= 2.1's flag);
+        # the keys here are the checkpoint's array names (_save_atomic's one caller)
+        np.savez(tmp, **cast("dict[str, Any]", arrays))
 
 
 def _check_study_file(key_file: Path, key: str) -> None:
@@ -128,7 +130,7 @@ def _sweep_task(args: tuple[np.ndarray, list[float], float, dict[str, Any]]) -> 
     return np.array([s.activations for s in sweeps]), [list(s.status) for s in sweeps]
 
 
-def run_olo_study(model: Model, postures: Sequence[Posture], masses: Sequence[float], *, step_deg: float = 1.0,
+def run_olo_study(model: Model, postures: Sequence[Posture], masses: Sequence[float] | np.ndarray, *, step_deg: float = 1.0,
                   out_dir: str | Path | None = None, resume: bool = False, workers: int = 1,
                   progress: Callable[[int], None] | None = None, **options: Any) -> StudyResult:
     """Orientation sweeps of every posture and magnitude, checkpointed into ``out_dir`` when given.
@@ -184,7 +186,7 @@ def run_olo_study(model: Model, postures: Sequence[Posture], masses: Sequence[fl
 
 
 def _sweeps(model: Model, posture: Posture, phi: np.ndarray, activations: np.ndarray, status: Any,
-            masses: Sequence[float]) -> tuple[OrientationSweep, ...]:
+            masses: Sequence[float] | np.ndarray) -> tuple[OrientationSweep, ...]:
     """Sweeps of one posture rebuilt from stored arrays (a checkpoint or a worker's result)."""
     elbow, u, e_ref = load_frame(model, posture)
     dirs = load_directions(u, e_ref, phi)
@@ -192,7 +194,7 @@ def _sweeps(model: Model, posture: Posture, phi: np.ndarray, activations: np.nda
                                   e_ref, float("nan"), model.muscle_names) for j, m in enumerate(masses))
 
 
-def _collect(model: Model, postures: Sequence[Posture], masses: Sequence[float], step_deg: float,
+def _collect(model: Model, postures: Sequence[Posture], masses: Sequence[float] | np.ndarray, step_deg: float,
              options: dict[str, Any], ckpt: Path | None, study_hash: str, phi: np.ndarray,
              shape: tuple[int, int, int],
              loaded: dict[int, tuple[np.ndarray, np.ndarray]], pending: dict[int, Any],

@@ -100,6 +100,8 @@ def load_frame(model: Model, posture: Posture | None, data: Any = None) -> tuple
     """(elbow point, long axis u, reference e_ref), thorax frame, of the OLO load at this posture
     (or of Pinocchio ``data`` whose frame placements are already computed)."""
     if data is None:
+        if posture is None:
+            raise OptionError("load_frame: give a posture, or Pinocchio data whose frame placements are computed")
         data = forward_kinematics(model, posture)
     elbow = data.oMf[model.frame_ids["centelbow"]].translation.copy()
     M_h = data.oMf[model.frame_ids["humerus"]]
@@ -117,7 +119,7 @@ def load_directions(u: np.ndarray, e_ref: np.ndarray, phi_deg: np.ndarray) -> np
     return np.cos(phi) * e_ref + np.sin(phi) * np.cross(u, e_ref)
 
 
-def sweep_many(model: Model, posture: Posture, masses: Sequence[float], *, step_deg: float = 1.0,
+def sweep_many(model: Model, posture: Posture, masses: Sequence[float] | np.ndarray, *, step_deg: float = 1.0,
                phi_deg: Sequence[float] | None = None, paths: Any = None, **options: Any) -> list[OrientationSweep]:
     """Orientation sweeps at one posture for several load magnitudes, sharing one QP set-up.
 
@@ -149,7 +151,7 @@ def orientations(step_deg: float = 1.0, phi_deg: Sequence[float] | None = None) 
 
 
 def sweeps_of_problem(model: Model, qp: QPProblem, db: np.ndarray, du: np.ndarray, activations: slice,
-                      masses: Sequence[float], phi_deg: np.ndarray, frame: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      masses: Sequence[float] | np.ndarray, phi_deg: np.ndarray, frame: tuple[np.ndarray, np.ndarray, np.ndarray],
                       active_set: tuple[np.ndarray, np.ndarray] | None = None) -> list[OrientationSweep]:
     """Orientation sweeps of an unloaded pose QP ``qp`` whose ``b`` and ``u`` change by ``db f``, ``du f``
     for an elbow force ``f`` [N, thorax]; ``frame`` = (elbow point, long axis u, reference e_ref).
@@ -325,8 +327,8 @@ class OLOCluster:
     masses: tuple[float, ...]
 
 
-def olo_cluster(model: Model, trajectory: Sequence[Posture], muscle: str, masses: Sequence[float] = DEFAULT_MASSES,
-                *, x: Sequence[float] | None = None, step_deg: float = 1.0, sweeps: Any = None,
+def olo_cluster(model: Model, trajectory: Sequence[Posture], muscle: str, masses: Sequence[float] | np.ndarray = DEFAULT_MASSES,
+                *, x: Sequence[float] | np.ndarray | None = None, step_deg: float = 1.0, sweeps: Any = None,
                 **options: Any) -> OLOCluster:
     """OLO of ``muscle`` along a trajectory over load magnitudes (paper 000, Figs. 11–13).
 
