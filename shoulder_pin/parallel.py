@@ -18,7 +18,7 @@ import os
 import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any, Callable
+from typing import Any, Callable, Literal
 
 from shoulder_pin.model.frozen import Model
 
@@ -62,7 +62,7 @@ class ModelPool(ProcessPoolExecutor):
     """A :class:`ProcessPoolExecutor` whose ``with`` block cancels the queued tasks when it ends by an
     exception (KeyboardInterrupt included) instead of running them all before it returns."""
 
-    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> bool:
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> Literal[False]:  # never swallows the exception
         self.shutdown(wait=True, cancel_futures=exc_type is not None)
         return False
 

@@ -83,7 +83,7 @@ class PoseQP:
         self.C, self.l, self.u = np.array(qp.C), np.array(qp.l), np.array(qp.u)
         self.lb, self.ub = np.array(qp.lb), np.array(qp.ub)
         self.F0_gh, self.G_gh = np.zeros(3), np.zeros((3, self.n))
-        cone = glenoid_cone(options.gh_stability, np.eye(3), options.cone_facets)
+        cone = glenoid_cone(options.cone_name, np.eye(3), options.cone_facets)
         self.cone_local = np.zeros((0, 3)) if cone is None else np.ascontiguousarray(cone.rows)
         p = hill_parameters(model)
         self._hill = (p.max_isometric_force, p.optimal_fiber_length, p.tendon_slack_length, p.thickness)
@@ -134,7 +134,8 @@ class PoseQP:
         self._gh_joint = self.pm.getJointId("gh")
         self.body_weight = ref.body_weight
         self.m = m
-        self.applied: tuple = ()  # the last fill's applied forces (body, point, force, couple), thorax frame
+        # the last fill's applied forces (body, point, force, couple), thorax frame
+        self.applied: Sequence[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = ()
         self.lp = options.criterion in LP_CRITERIA
         self._reaction_joint_ids = tuple(self.pm.getJointId(j) for j in REACTION_JOINTS)
         self._joint_child_body = np.array([child for child, _bone in REACTION_JOINTS.values()])

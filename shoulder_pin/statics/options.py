@@ -72,6 +72,11 @@ class StaticsOptions:
 
     key: tuple = field(init=False, repr=False, compare=False, default=())  # hashable form (weights as a tuple)
 
+    @property
+    def cone_name(self) -> str:
+        """``gh_stability`` as the cone's name in ``GH_CONES`` (``__post_init__`` maps True/False to "kian2019"/"none")."""
+        return str(self.gh_stability)
+
 
 def _options_key(options: StaticsOptions) -> tuple:
     key = []

@@ -67,19 +67,19 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
     """
     o = options or StaticsOptions()
     paths = paths or compute_paths(model, posture, o.path_mode, data=data)
-    data = forward_kinematics(model, posture, data)  # Pinocchio's data from here on
+    pdata = forward_kinematics(model, posture, data)  # Pinocchio's data
     R = moment_arms_from_paths(model, posture, paths, include_forearm=True)  # (11, m)
     f_act, f_pas = muscle_capacity(model, paths.lengths, o.passive)
     m = model.n_muscles
     q = posture.q
     v = np.zeros(model.nv) if velocity is None else np.asarray(velocity, float)
     a = np.zeros(model.nv) if acceleration is None else np.asarray(acceleration, float)
-    tau_req = pin.rnea(model.pin_spherical, data, q, v, a).copy()  # gravity (+ inertia); fills data.f
-    forces = applied_forces(model, data, tuple(loads))
+    tau_req = pin.rnea(model.pin_spherical, pdata, q, v, a).copy()  # gravity (+ inertia); fills pdata.f
+    forces = applied_forces(model, pdata, tuple(loads))
     tau_ext = np.zeros(model.nv)
     for body, point, force, couple in forces:
-        tau_ext += generalized_force(model, data, body, point, force, couple)
-    contact_cols, contact_dirs, allowed = _contact_columns(model, data, o.contact_tolerance)
+        tau_ext += generalized_force(model, pdata, body, point, force, couple)
+    contact_cols, contact_dirs, allowed = _contact_columns(model, pdata, o.contact_tolerance)
 
     # variable layout
     slices = {"a": slice(0, m), "c": slice(m, m + 2)}
@@ -128,12 +128,12 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
         G[:, slices["a"]] = owner_forces[joint] * f_act
         jid = model.pin_spherical.getJointId(joint)
         load_force[joint] = sum((f for body, _p, f, _c in forces if body >= child), np.zeros(3))
-        F0 = owner_forces[joint] @ f_pas - data.oMi[jid].rotation @ data.f[jid].linear + load_force[joint]
+        F0 = owner_forces[joint] @ f_pas - pdata.oMi[jid].rotation @ pdata.f[jid].linear + load_force[joint]
         # (the RNEA term is Σ m (g − a_com) of the subtree)
         if child <= BODIES.index("scapula"):
             G[:, slices["c"]] = contact_dirs.T * CONTACT_UNIT
         reactions[joint] = (F0, G)
-    rot = {b: data.oMf[model.frame_ids[b]].rotation.copy() for b in ("thorax", "clavicle", "scapula")}
+    rot = {b: pdata.oMf[model.frame_ids[b]].rotation.copy() for b in ("thorax", "clavicle", "scapula")}
     glen_axis = rot["scapula"] @ glenoid_axes()[:, 0]
 
     # bounds
@@ -145,7 +145,7 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
         lb[slices["lig"]], ub[slices["lig"]] = -o.sc_ligament_limit, o.sc_ligament_limit
 
     # cone
-    cone = glenoid_cone(o.gh_stability, rot["scapula"], o.cone_facets)
+    cone = glenoid_cone(o.cone_name, rot["scapula"], o.cone_facets)
     if cone is not None:
         F0, G = reactions["gh"]
         C, u = cone.rows @ G, -cone.rows @ F0

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.errors import InfeasibleLoadError, SolverError
+from shoulder_pin.errors import InfeasibleLoadError, OptionError, SolverError
 from shoulder_pin.model.frozen import Model
 from shoulder_pin.solvers import QPResult, solve_lp, solve_qp
 from shoulder_pin.statics.options import (
@@ -100,6 +100,8 @@ def solve_with_named_solver(problem: StaticProblem, solver: str, **solver_option
             c = np.zeros(n + 1)
             c[-1] = 1.0
             A_eq = np.hstack([qp.A, np.zeros((qp.n_eq, 1))])
+            if problem.lp_ub is None:
+                raise OptionError("criterion 'minmax': the problem has no lp_ub rows (build it with build_problem)")
             A_ub, b_ub = problem.lp_ub
             if qp.n_in:
                 A_ub = np.vstack([A_ub, np.hstack([qp.C, np.zeros((qp.n_in, 1))])])
@@ -107,9 +109,11 @@ def solve_with_named_solver(problem: StaticProblem, solver: str, **solver_option
             bounds = (np.append(qp.lb, 0.0), np.append(qp.ub, np.inf))
             res = solve_lp(c, A_eq, qp.b, A_ub, b_ub, bounds)
             return res, res.x[:n]
-        A_ub = qp.C if qp.n_in else None
-        b_ub = qp.u if qp.n_in else None
-        res = solve_lp(problem.lp_cost, qp.A, qp.b, A_ub, b_ub, (qp.lb, qp.ub))
+        if problem.lp_cost is None:
+            raise OptionError(f"criterion {o.criterion!r}: the problem has no lp_cost (build it with build_problem)")
+        C_in = qp.C if qp.n_in else None
+        u_in = qp.u if qp.n_in else None
+        res = solve_lp(problem.lp_cost, qp.A, qp.b, C_in, u_in, (qp.lb, qp.ub))
         return res, res.x
     if solver == "proxqp":
         for key, value in PROXQP_DEFAULTS.items():
