@@ -11,7 +11,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
@@ -24,6 +24,9 @@ from shoulder_pin.realtime.solver import RealtimeSolver
 from shoulder_pin.solvers import ProxQPSolver
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
 from shoulder_pin.statics.loads import HandLoad
+
+if TYPE_CHECKING:  # the benchmarks call ShoulderModel's methods (rhythm_posture, muscle_lengths, ...)
+    from shoulder_pin.shoulder import ShoulderModel
 
 __all__ = ["machine_info", "percentiles_us", "run_benchmarks", "trajectory"]
 
@@ -53,7 +56,7 @@ def percentiles_us(samples_s: list[float]) -> dict[str, float]:
     return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)), "max_us": float(a.max())}
 
 
-def trajectory(model: Model, n: int) -> list:
+def trajectory(model: ShoulderModel, n: int) -> list:
     """``n`` postures of the benchmark trajectory (see the module docstring)."""
     t = np.linspace(0.0, 1.0, n)
     elevation = 10.0 + 110.0 * np.sin(np.pi * t)
@@ -126,7 +129,7 @@ def _walk_resolve_us(model: Model, posture: Any) -> dict[str, float]:
     return out
 
 
-def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: bool = False,
+def run_benchmarks(model: ShoulderModel, *, n: int = 500, olo_repeats: int = 5, study: bool = False,
                    progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Time each stage over the trajectory; the OLO sweep; the paper's whole OLO study (estimate or full).
 
@@ -233,7 +236,7 @@ def run_benchmarks(model: Model, *, n: int = 500, olo_repeats: int = 5, study: b
     }
 
 
-def _public_api_us(model: Model, postures: list, qs: list[np.ndarray], loads: list) -> dict[str, Any]:
+def _public_api_us(model: ShoulderModel, postures: list, qs: list[np.ndarray], loads: list) -> dict[str, Any]:
     """The public entry points timed on the same postures in one run, with their ratios to a tick:
 
     * ``solve_us``: :func:`~shoulder_pin.statics.solve` with its full outputs (reactions, GH angle,
