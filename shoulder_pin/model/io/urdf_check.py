@@ -199,6 +199,21 @@ class _Reader:
         return joint
 
 
+def _named_elements(r: _Reader, root: Element, tag: str) -> list[tuple[str, Element]]:
+    """The ``<tag>`` children of ``root`` with their names; a missing, empty or repeated name is an error."""
+    out: list[tuple[str, Element]] = []
+    seen: set[str] = set()
+    for elem in root.findall(tag):
+        name = elem.get("name")
+        if not name:
+            raise r.fail(f"<{tag}>", "the name attribute is missing or empty")
+        if name in seen:
+            raise r.fail(f"{tag} {name!r}", f"defined twice; {tag} names must be unique")
+        seen.add(name)
+        out.append((name, elem))
+    return out
+
+
 def read_urdf(path: str | Path) -> UrdfSpec:
     """Read a URDF strictly: no DOCTYPE, every number well-formed and finite, one tree of links.
 
@@ -214,22 +229,10 @@ def read_urdf(path: str | Path) -> UrdfSpec:
     r = _Reader(path)
     if root.tag != "robot":
         raise r.fail("top level", f"<{root.tag}>; a URDF's root element is <robot>")
-    links: dict[str, UrdfLink] = {}
-    for elem in root.findall("link"):
-        name = elem.get("name")
-        if not name:
-            raise r.fail("<link>", "the name attribute is missing or empty")
-        if name in links:
-            raise r.fail(f"link {name!r}", "defined twice; link names must be unique")
-        links[name] = r.link(elem)
+    links = {name: r.link(elem) for name, elem in _named_elements(r, root, "link")}
     joints: dict[str, UrdfJoint] = {}
     parent_joint: dict[str, str] = {}
-    for elem in root.findall("joint"):
-        name = elem.get("name")
-        if not name:
-            raise r.fail("<joint>", "the name attribute is missing or empty")
-        if name in joints:
-            raise r.fail(f"joint {name!r}", "defined twice; joint names must be unique")
+    for name, elem in _named_elements(r, root, "joint"):
         j = joints[name] = r.joint(elem)
         for link in (j.parent, j.child):
             if link not in links:
