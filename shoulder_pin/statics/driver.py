@@ -23,6 +23,7 @@ Infinite bounds never enter the active-set KKT system (a contact allowed again f
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +67,8 @@ class QPDriver:
         n, n_eq, n_in = pr.n, pr.n_eq, pr.n_in
         self.fallback = fallback
         self.fallback_on_infeasible = fallback_on_infeasible
-        self._solver = ProxQPSolver(n, n_eq, n_in, **dict(PROXQP_DEFAULTS, max_iter=int(max_iter)))
+        settings: dict[str, Any] = {**PROXQP_DEFAULTS, "max_iter": int(max_iter)}
+        self._solver = ProxQPSolver(n, n_eq, n_in, **settings)
         self._set_up = False
         self.x = np.zeros(n)
         self._x_proxsuite = np.zeros(n)

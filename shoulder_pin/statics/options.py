@@ -32,7 +32,7 @@ CONTACT_UNIT = 1000.0  # contact unknowns are in kN inside the QP (activations a
 REG_A, REG_C = 1e-8, 1e-8
 #: ProxSuite settings for the statics: its default primal-infeasibility threshold (1e-4) certified
 #: feasible shoulder poses as infeasible (checked against quadprog, DAQP and HiGHS).
-PROXQP_DEFAULTS = {"eps_abs": 1e-9, "eps_primal_inf": 1e-9, "max_iter": 2000}
+PROXQP_DEFAULTS: dict[str, Any] = {"eps_abs": 1e-9, "eps_primal_inf": 1e-9, "max_iter": 2000}
 
 
 @dataclass(frozen=True)
