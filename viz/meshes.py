@@ -24,6 +24,7 @@ from typing import Iterable, Sequence
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
+from defusedxml import DefusedXmlException
 
 from shoulder_pin.errors import MeshFileError
 
@@ -218,7 +219,9 @@ def read_vtp(path: str | Path) -> TriMesh:
     """Read a VTK XML PolyData file (``.vtp``): points and triangulated polygons and strips."""
     path = Path(path)
     try:
-        root = SafeET.parse(str(path)).getroot()
+        root = SafeET.parse(str(path), forbid_dtd=True, forbid_entities=True, forbid_external=True).getroot()
+    except DefusedXmlException:
+        raise MeshFileError(f"DOCTYPE/entities are not allowed in mesh files: {path}") from None
     except FileNotFoundError:
         raise MeshFileError(f"mesh file not found: {path}") from None
     except OSError as exc:

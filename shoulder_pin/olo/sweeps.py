@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.errors import OptionError
+from shoulder_pin.errors import LoadError, OptionError
 from shoulder_pin.model.frozen import BODIES, Model
 from shoulder_pin.muscles.hill import hill_parameters
 from shoulder_pin.olo.curves import (
@@ -119,6 +119,11 @@ def load_directions(u: np.ndarray, e_ref: np.ndarray, phi_deg: np.ndarray) -> np
     return np.cos(phi) * e_ref + np.sin(phi) * np.cross(u, e_ref)
 
 
+#: heaviest load of an orientation sweep [kg]: far beyond any shoulder (every pose is infeasible long
+#: before), and small enough that m·g times the moment arms stays a finite, well-scaled right-hand side
+MAX_SWEEP_MASS_KG = 1e6
+
+
 def sweep_many(model: Model, posture: Posture, masses: Sequence[float] | np.ndarray, *, step_deg: float = 1.0,
                phi_deg: Sequence[float] | None = None, paths: Any = None, **options: Any) -> list[OrientationSweep]:
     """Orientation sweeps at one posture for several load magnitudes, sharing one QP set-up.
@@ -127,9 +132,12 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float] | np.ndar
     local refinement); OLO detection needs a full, evenly spaced circle. ``paths``: the posture's
     already computed :class:`~shoulder_pin.paths.assemble.MusclePaths` (e.g. from the same control tick).
     """
-    masses = [float(m) for m in masses]
-    if not all(np.isfinite(m) and m >= 0 for m in masses):
-        raise OptionError(f"masses must be finite and ≥ 0 kg, got {masses}")
+    try:
+        masses = [float(m) for m in masses]
+    except (TypeError, ValueError):
+        raise LoadError(f"masses: numbers of kg, got {masses!r}") from None
+    if not all(np.isfinite(m) and 0 <= m <= MAX_SWEEP_MASS_KG for m in masses):
+        raise LoadError(f"masses must be finite, ≥ 0 and ≤ {MAX_SWEEP_MASS_KG:g} kg, got {masses}")
     opts = StaticsOptions(**options)
     problem = build_problem(model, posture, (), opts, paths=paths)
     elbow, u, e_ref = load_frame(model, posture)
