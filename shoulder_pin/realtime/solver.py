@@ -1,8 +1,10 @@
 """A controller-facing solver: one call per control tick, results in preallocated arrays.
 
-:class:`RealtimeSolver` keeps one ProxSuite problem, one :class:`shoulder_pin.statics.layout.RealtimeProblem`
-(the pose QP filled in place by the compiled kernels) and its output buffers for its whole life,
-warm-starts each tick from the previous one, caps the solver's iterations, and never raises on bad
+:class:`RealtimeSolver` keeps one :class:`shoulder_pin.statics.layout.PoseQP` (the pose QP filled in
+place by the compiled kernels), one :class:`shoulder_pin.statics.driver.QPDriver` (the driver every
+entry point uses: previous active set, ProxSuite, fallback; no result is "optimal" unless finite and
+in equilibrium) and its output buffers for its whole life, warm-starts each tick from the previous
+one, caps ProxSuite's iterations, and never raises on bad
 input from a sensor: a NaN, a non-rotation or an out-of-range angle sets ``status = "bad_input"`` with
 a message and leaves the previous tick's warm start intact.
 
@@ -50,9 +52,8 @@ from shoulder_pin.statics.driver import ACTIVE_SET_MAX_CHANGES, ACTIVE_SET_TOL, 
 from shoulder_pin.statics.layout import PoseQP
 from shoulder_pin.statics.loads import Load
 
+# ACTIVE_SET_MAX_CHANGES and ACTIVE_SET_TOL: the shared driver's, re-exported for earlier scripts
 __all__ = ["ACTIVE_SET_MAX_CHANGES", "ACTIVE_SET_TOL", "RealtimeResult", "RealtimeSolver", "solve_batch"]
-
-# re-exported: the tolerances of the shared driver
 
 _HUMERUS, _SCAPULA = BODIES.index("humerus"), BODIES.index("scapula")
 
