@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from shoulder_pin.errors import LoadError, OptionError
+from shoulder_pin.model.data import ShoulderData
 from shoulder_pin.model.frozen import BODIES, Model
 from shoulder_pin.muscles.hill import hill_parameters
 from shoulder_pin.olo.curves import (
@@ -125,12 +126,15 @@ MAX_SWEEP_MASS_KG = 1e6
 
 
 def sweep_many(model: Model, posture: Posture, masses: Sequence[float] | np.ndarray, *, step_deg: float = 1.0,
-               phi_deg: Sequence[float] | None = None, paths: Any = None, **options: Any) -> list[OrientationSweep]:
+               phi_deg: Sequence[float] | None = None, paths: Any = None, data: ShoulderData | None = None,
+               **options: Any) -> list[OrientationSweep]:
     """Orientation sweeps at one posture for several load magnitudes, sharing one QP set-up.
 
     ``phi_deg`` gives explicit orientations [deg] instead of the full circle at ``step_deg`` (e.g. a
     local refinement); OLO detection needs a full, evenly spaced circle. ``paths``: the posture's
-    already computed :class:`~shoulder_pin.paths.assemble.MusclePaths` (e.g. from the same control tick).
+    already computed :class:`~shoulder_pin.paths.assemble.MusclePaths` (accepted for compatibility; the
+    compiled fill computes them). ``data``: where to compute (default: the calling thread's
+    :class:`~shoulder_pin.model.data.ShoulderData`).
     """
     try:
         masses = [float(m) for m in masses]
@@ -139,9 +143,9 @@ def sweep_many(model: Model, posture: Posture, masses: Sequence[float] | np.ndar
     if not all(np.isfinite(m) and 0 <= m <= MAX_SWEEP_MASS_KG for m in masses):
         raise LoadError(f"masses must be finite, ≥ 0 and ≤ {MAX_SWEEP_MASS_KG:g} kg, got {masses}")
     opts = StaticsOptions(**options)
-    problem = build_problem(model, posture, (), opts, paths=paths)
-    elbow, u, e_ref = load_frame(model, posture)
-    db, du = _load_sensitivity(model, posture, problem, elbow)
+    problem = build_problem(model, posture, (), opts, data=data)
+    elbow, u, e_ref = load_frame(model, posture, forward_kinematics(model, posture, data))
+    db, du = _load_sensitivity(model, posture, problem, elbow, data)
     phi = orientations(step_deg, phi_deg)
     return sweeps_of_problem(model, problem.qp, db, du, problem.slices["a"], masses, phi, (elbow, u, e_ref))
 
@@ -184,11 +188,12 @@ def sweeps_of_problem(model: Model, qp: QPProblem, db: np.ndarray, du: np.ndarra
     return out
 
 
-def _load_sensitivity(model: Model, posture: Posture, problem: Any, elbow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _load_sensitivity(model: Model, posture: Posture, problem: Any, elbow: np.ndarray,
+                      data: ShoulderData | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(db, du)``: rates of the QP's ``b`` (kept rows) and ``u`` (cone rows) per elbow force [N, thorax]."""
-    data = forward_kinematics(model, posture)
+    pdata = forward_kinematics(model, posture, data)
     body = BODIES.index("humerus")
-    Jt = np.column_stack([generalized_force(model, data, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
+    Jt = np.column_stack([generalized_force(model, pdata, body, elbow, e, np.zeros(3)) for e in np.eye(3)])
     db = -problem.row_selection @ Jt  # (k_eq, 3)
     du = -problem.cone_rows if problem.cone_rows is not None else np.zeros((0, 3))
     return db, du
@@ -284,10 +289,10 @@ class _RhsSweep:
         return X, status, worst
 
 
-def orientation_sweep(model: Model, posture: Posture, mass_kg: float, step_deg: float = 1.0,
-                      **options: Any) -> OrientationSweep:
+def orientation_sweep(model: Model, posture: Posture, mass_kg: float, step_deg: float = 1.0, *,
+                      data: ShoulderData | None = None, **options: Any) -> OrientationSweep:
     """All muscles' activations for a load of ``mass_kg``·g at the elbow, φ over [0°, 360°)."""
-    return sweep_many(model, posture, [mass_kg], step_deg=step_deg, **options)[0]
+    return sweep_many(model, posture, [mass_kg], step_deg=step_deg, data=data, **options)[0]
 
 
 def curve_olo(phi_deg: np.ndarray, curve: np.ndarray, **thresholds: Any) -> OLOResult:
