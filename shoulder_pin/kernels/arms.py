@@ -17,6 +17,8 @@ import math
 
 from numba import njit
 
+from shoulder_pin.kernels.records import JointFrames, PathBuffers, PathPlanArrays, PathTape
+
 __all__ = ["add_generalized_force", "capacity", "moment_arms", "moment_arms_from_points", "muscle_arms"]
 
 _B1 = (0.814483478343008, 0.433004984392647, 0.100)
@@ -62,36 +64,45 @@ def _add_force_at(x0, x1, x2, body, f0, f1, f2, joint_centre, joint_child, m, to
 
 
 @njit(cache=True)
-def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body, xf_node,
-                xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, torque,
-                e_prev, e_next, arms, subtree):
-    """Fill ``arms`` (11, m) [m] and ``subtree`` (3, 3, m): per ball joint, the force [N per N of tension]
-    a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
-
-    ``pos`` (N, 3): node locations (the ``seen`` ones of :func:`shoulder_pin.kernels.paths.assemble_paths`);
-    ``joint_rotation`` (5, 3, 3), ``joint_centre`` (5, 3): the spherical model's joint frames (``data.oMi``);
-    ``joint_child`` (5,): first body index each joint moves; ``forearm_axes`` (2, 3): elbow and
-    pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``corr`` (N, 3),
-    ``corr_body`` (N,): the exact-gradient corrections of :func:`shoulder_pin.kernels.paths.wrap_gradients`
-    (added to node ``x``'s ``f`` on its body, subtracted on body ``corr_body[x]`` at the same place).
-    ``xf_*``: the extra point forces of :func:`shoulder_pin.kernels.path_adjoint.muscle_adjoint` (paths
-    whose length mixes wrap passes), muscle ``m``'s rows ``xf_start[m]`` on, ``xf_count[m]`` of them.
-    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
-    """
-    for m in range(counts.shape[0]):
-        muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
-                    xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
-                    torque, e_prev, e_next, arms, subtree)
+def moment_arms(plan, buf, tape, frames, torque, e_prev, e_next):
+    """:func:`_moment_arms` for the records or the plain tuples of their fields (see
+    :func:`shoulder_pin.kernels.paths.assemble_paths`)."""
+    _moment_arms(PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), JointFrames(*frames), torque, e_prev, e_next)
 
 
 @njit(cache=True)
-def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
-                xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
-                torque, e_prev, e_next, arms, subtree):
+def _moment_arms(plan, buf, tape, frames, torque, e_prev, e_next):
+    """Fill ``buf.arms`` (11, m) [m] and ``buf.subtree`` (3, 3, m): per ball joint, the force [N per N of
+    tension] a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
+
+    The paths are those :func:`shoulder_pin.kernels.paths.assemble_paths` left in ``buf`` (a
+    :class:`~shoulder_pin.kernels.records.PathBuffers`): ``nodes``/``counts``, the node locations ``seen``
+    (N, 3), ``world_rate`` and the exact-gradient corrections ``corr`` (N, 3), ``corr_body`` (N,) of
+    :func:`shoulder_pin.kernels.paths.wrap_gradients` (added to node ``x``'s ``f`` on its body, subtracted
+    on body ``corr_body[x]`` at the same place); ``plan`` (a
+    :class:`~shoulder_pin.kernels.records.PathPlanArrays`): ``node_body`` and the path points' count.
+    ``tape`` (a :class:`~shoulder_pin.kernels.records.PathTape`): the extra point forces ``xf_*`` of
+    :func:`shoulder_pin.kernels.path_adjoint.muscle_adjoint` (paths whose length mixes wrap passes),
+    muscle ``m``'s rows ``xf_start[m]`` on, ``xf_count[m]`` of them. ``frames``: the spherical model's
+    joint frames, a :class:`~shoulder_pin.kernels.records.JointFrames` (``rotation`` (5, 3, 3), ``centre``
+    (5, 3): ``data.oMi``; ``child`` (5,): first body index each joint moves; ``forearm_axes`` (2, 3):
+    elbow and pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH).
+    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
+    """
+    for m in range(buf.counts.shape[0]):
+        muscle_arms(m, plan, buf, tape, frames, torque, e_prev, e_next)
+
+
+@njit(cache=True)
+def muscle_arms(m, plan, buf, tape, frames, torque, e_prev, e_next):
     """Muscle ``m``'s column of :func:`moment_arms` (writes only that column and its scratch)."""
+    pos, node_body, world_rate, corr, corr_body = buf.seen, plan.node_body, buf.world_rate, buf.corr, buf.corr_body
+    arms, subtree = buf.arms, buf.subtree
+    joint_rotation, joint_centre, joint_child = frames.rotation, frames.centre, frames.child
+    n_pts = plan.point_body.shape[0]
     n_joints = joint_child.shape[0]
-    cnt = counts[m]
-    mn = nodes[m]
+    cnt = buf.counts[m]
+    mn = buf.nodes[m]
     for J in range(n_joints):
         torque[J, 0] = torque[J, 1] = torque[J, 2] = 0.0
     for J in range(3):
@@ -114,12 +125,13 @@ def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_
             moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
         _add_point_force(pos, x, node_body[x], f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
         e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
-    for k in range(xf_start[m], xf_start[m] + xf_count[m]):
+    xf_force, xf_pos = tape.xf_force, tape.xf_pos
+    for k in range(tape.xf_start[m], tape.xf_start[m] + tape.xf_count[m]):
         f0, f1, f2 = xf_force[k, 0], xf_force[k, 1], xf_force[k, 2]
-        x = xf_node[k]
+        x = tape.xf_node[k]
         if x >= 0:
             moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
-        _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], xf_body[k], f0, f1, f2, joint_centre, joint_child,
+        _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], tape.xf_body[k], f0, f1, f2, joint_centre, joint_child,
                       m, torque, subtree)
     for J in range(n_joints):
         for i in range(3):
@@ -130,9 +142,9 @@ def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_
             else:
                 if i == 0:
                     arms[9 + J - 3, m] = 0.0
-                arms[9 + J - 3, m] -= local * forearm_axes[J - 3, i]
+                arms[9 + J - 3, m] -= local * frames.forearm_axes[J - 3, i]
     for i in range(3):
-        arms[6 + i, m] -= dqelv_domega[i] * moving
+        arms[6 + i, m] -= frames.dqelv_domega[i] * moving
 
 
 @njit(cache=True)

@@ -21,12 +21,38 @@ from numba import njit, prange
 
 from shoulder_pin.kernels.arms import muscle_arms
 from shoulder_pin.kernels.path_adjoint import muscle_adjoint
+from shoulder_pin.kernels.records import (
+    ARM_E_NEXT,
+    ARM_E_PREV,
+    ARM_TORQUE,
+    BEST_ARC,
+    BEST_CANDIDATE_T1,
+    BEST_CANDIDATE_T2,
+    SCRATCH_ADJ_OUT,
+    SCRATCH_BEST,
+    SCRATCH_BEST_JAC,
+    SCRATCH_GRAD,
+    SCRATCH_JAC,
+    SCRATCH_OUT,
+    SCRATCH_P,
+    SCRATCH_S,
+    SCRATCH_T1B,
+    SCRATCH_T2B,
+    TAPE_NODES,
+    TAPE_SLOT,
+    TAPE_VERSIONS,
+    JointFrames,
+    MuscleSchedule,
+    PathBuffers,
+    PathPlanArrays,
+    PathTape,
+)
 from shoulder_pin.kernels.wrap_ellipsoid import ellipsoid_wrap
 from shoulder_pin.kernels.wrap_ellipsoid_gradient import (
     ellipsoid_wrap_gradient,
     ellipsoid_wrap_record,
 )
-from shoulder_pin.kernels.wrap_jacobian import cylinder_wrap_jacobian
+from shoulder_pin.kernels.wrap_jacobian import JACOBIAN_FLAG, cylinder_wrap_jacobian
 from shoulder_pin.kernels.wrap_sphere_cylinder import cylinder_wrap, sphere_wrap
 
 __all__ = ["KIND_CYLINDER", "KIND_ELLIPSOID", "KIND_SPHERE", "NOT_FINITE", "OK", "assemble_paths",
@@ -90,10 +116,11 @@ def _wrap(kind, method, axis, sign, dims, P, S, out, gradient, grad):
 
 
 @njit(cache=True)
-def _place(R, t, q_elv, point_body, point_local, moving_index, moving_lin, obstacle_body, obstacle_rotation,
-           obstacle_translation, stale, world_rate, fresh, seen, is_seen, version, Ro, to, slot_grad):
+def _place(R, t, q_elv, plan, buf):
     """The posture's path points (moving ones too), their ``seen`` copies and the obstacle frames; resets
     the node versions and the gradient flags. Returns :data:`OK` or :data:`NOT_FINITE`."""
+    point_body, point_local, moving_lin = plan.point_body, plan.point_local, plan.moving_lin
+    world_rate, fresh, seen, Ro, to = buf.world_rate, buf.fresh, buf.seen, buf.Ro, buf.to
     n_pts = point_body.shape[0]
     n_nodes = fresh.shape[0]
     # path points in the thorax frame; moving points are straight-line splines of shoulder_elv
@@ -105,8 +132,8 @@ def _place(R, t, q_elv, point_body, point_local, moving_index, moving_lin, obsta
         fresh[k, 0] = t[b, 0] + R[b, 0, 0] * l0 + R[b, 0, 1] * l1 + R[b, 0, 2] * l2
         fresh[k, 1] = t[b, 1] + R[b, 1, 0] * l0 + R[b, 1, 1] * l1 + R[b, 1, 2] * l2
         fresh[k, 2] = t[b, 2] + R[b, 2, 0] * l0 + R[b, 2, 1] * l1 + R[b, 2, 2] * l2
-    for i in range(moving_index.shape[0]):
-        k = moving_index[i]
+    for i in range(plan.moving_index.shape[0]):
+        k = plan.moving_index[i]
         b = point_body[k]
         loc0 = moving_lin[3, i, 0] * (moving_lin[1, i, 0] + moving_lin[2, i, 0] * (q_elv - moving_lin[0, i, 0]))
         loc1 = moving_lin[3, i, 1] * (moving_lin[1, i, 1] + moving_lin[2, i, 1] * (q_elv - moving_lin[0, i, 1]))
@@ -121,88 +148,95 @@ def _place(R, t, q_elv, point_body, point_local, moving_index, moving_lin, obsta
             if not math.isfinite(fresh[k, j]):
                 return NOT_FINITE
             seen[k, j] = fresh[k, j]
-        is_seen[k] = True
+        buf.is_seen[k] = True
     for x in range(n_pts, n_nodes):
-        is_seen[x] = not stale
+        buf.is_seen[x] = not plan.stale
     for x in range(n_nodes):
-        version[x, 0] = version[x, 1] = -1
+        buf.version[x, 0] = buf.version[x, 1] = -1
     # obstacle frames in the thorax: x_thorax = to + Ro x_obstacle
-    for o in range(obstacle_body.shape[0]):
-        b = obstacle_body[o]
+    for o in range(plan.obstacle_body.shape[0]):
+        b = plan.obstacle_body[o]
         for i in range(3):
             to[o, i] = t[b, i]
             for j in range(3):
-                to[o, i] += R[b, i, j] * obstacle_translation[o, j]
+                to[o, i] += R[b, i, j] * plan.obstacle_translation[o, j]
                 acc = 0.0
                 for k in range(3):
-                    acc += R[b, i, k] * obstacle_rotation[o, k, j]
+                    acc += R[b, i, k] * plan.obstacle_rotation[o, k, j]
                 Ro[o, i, j] = acc
-    for g in range(slot_grad.shape[0]):
-        slot_grad[g, 6] = 0.0
+    for g in range(buf.slot_grad.shape[0]):
+        buf.slot_grad[g, 6] = 0.0
     return OK
 
 
-def _assemble(R, t, q_elv,
-              point_body, point_local, moving_index, moving_lin,
-              muscle_point_offset, muscle_points, slot_offset,
-              slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_active, slot_dims,
-              obstacle_body, obstacle_rotation, obstacle_translation, node_body,
-              stale, pass_tol, max_passes, slot_gradient,
-              world_rate, fresh, seen, is_seen, arc, Ro, to, order_rows, result_rows, scratch,
-              nodes, counts, lengths, slot_grad,
-              tape_muscle, version, arc_version, tape, tape_ends, tape_jac, tape_record, tape_fan, tape_start,
-              tape_count, adj,
-              xf_start, xf_count, xf_body, xf_node, xf_pos, xf_force, corr, corr_body, status, muscle_order,
-              with_arms, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, arm_scratch, arms,
-              subtree, work, n_blocks, balance_load, balance_index):
+def _assemble(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
     """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
 
     Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
-    ``shoulder_elv`` ``q_elv`` [rad] (moving points), and the plan arrays (see
-    :class:`shoulder_pin.kernels.workspace.PathWorkspace`). Outputs: ``nodes[m, :counts[m]]`` the node
+    ``shoulder_elv`` ``q_elv`` [rad] (moving points), and ``plan``, a
+    :class:`~shoulder_pin.kernels.records.PathPlanArrays` (the plan arrays, see
+    :class:`shoulder_pin.kernels.workspace.PathWorkspace`). Outputs, in ``buf`` (a
+    :class:`~shoulder_pin.kernels.records.PathBuffers`): ``nodes[m, :counts[m]]`` the node
     ids of muscle ``m``'s path, ``seen`` (N, 3) the locations its length is made of, ``fresh`` the last
     computed ones, ``arc`` (G,) arc length per wrap slot, ``world_rate`` (P, 3) ∂point/∂q_elv, and
-    ``lengths`` (m,) [m]. Slots flagged in ``slot_gradient`` (a muscle's only wrap object, an ellipsoid
+    ``lengths`` (m,) [m]. Slots flagged in ``plan.slot_gradient`` (a muscle's only wrap object, an ellipsoid
     by OpenSim's planar method) are wrapped by
     :func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`, which also gives the
-    exact length gradient: ``slot_grad`` (G, 7) receives it for the chosen segment (``slot_grad[g, 6]``
+    exact length gradient: ``buf.slot_grad`` (G, 7) receives it for the chosen segment (``slot_grad[g, 6]``
     1.0 where given).
 
-    The tape, for the muscles flagged in ``tape_muscle`` (paths whose length mixes passes, see
-    :mod:`shoulder_pin.kernels.path_adjoint`): every wrap evaluation a pass keeps is entry ``e`` of
-    ``tape`` (E, 5) ``[slot, a, b, version of a, version of b]`` (the segment's end nodes and the entries
-    that made their locations; -1: a path point) with its end points in the obstacle frame in
-    ``tape_ends`` (E, 6) and, for a cylinder, its Jacobian in ``tape_jac`` (E, 43) (computed with the
-    wrap, :func:`~shoulder_pin.kernels.wrap_jacobian.cylinder_wrap_jacobian`), for an ellipsoid the
-    heuristic's intermediates in ``tape_record`` (E, 23) and ``tape_fan`` (E, 4, 296)
-    (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_record`); muscle ``m``'s entries are ``tape_start[m]`` on, ``tape_count[m]`` of them.
-    ``version`` (N, 2): the entry behind each node's ``fresh`` (column 0) and ``seen`` (column 1)
-    location; ``arc_version`` (G,): the entry behind ``arc``. The reverse pass over each flagged muscle's
-    tape (:func:`~shoulder_pin.kernels.path_adjoint.muscle_adjoint`) follows its path at once and writes
-    its extra point forces (``xf_*``, muscle ``m``'s rows from ``xf_start[m]``, ``xf_count[m]`` of them).
+    ``tape`` (a :class:`~shoulder_pin.kernels.records.PathTape`), for the muscles flagged in
+    ``plan.tape_muscle`` (paths whose length mixes passes, see :mod:`shoulder_pin.kernels.path_adjoint`):
+    every wrap evaluation a pass keeps is entry ``e`` of ``tape.entries`` (E, 5) ``[slot, a, b, version of
+    a, version of b]`` (the segment's end nodes and the entries that made their locations; -1: a path
+    point) with its end points in the obstacle frame in ``tape.ends`` (E, 6) and, for a cylinder, its
+    Jacobian in ``tape.jac`` (E, 43) (computed with the wrap,
+    :func:`~shoulder_pin.kernels.wrap_jacobian.cylinder_wrap_jacobian`), for an ellipsoid the heuristic's
+    intermediates in ``tape.record`` (E, 23) and ``tape.fan`` (E, 4, 296)
+    (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_record`); muscle ``m``'s entries
+    are ``tape.start[m]`` on, ``tape.count[m]`` of them. ``buf.version`` (N, 2): the entry behind each
+    node's ``fresh`` (column 0) and ``seen`` (column 1) location; ``buf.arc_version`` (G,): the entry
+    behind ``arc``. The reverse pass over each flagged muscle's tape
+    (:func:`~shoulder_pin.kernels.path_adjoint.muscle_adjoint`) follows its path at once and writes its
+    extra point forces (``tape.xf_*``, muscle ``m``'s rows from ``xf_start[m]``, ``xf_count[m]`` of them).
 
-    ``corr``/``corr_body`` (N, 3)/(N,): the corrections of :func:`wrap_gradients` (one planar ellipsoid
-    wrap), filled muscle by muscle. With ``with_arms`` each muscle's moment arms and subtree forces
-    (``arms`` (11, m), ``subtree`` (3, 3, m)) follow its path at once
-    (:func:`~shoulder_pin.kernels.arms.muscle_arms`, from the joint frames ``joint_rotation`` ...
-    ``dqelv_domega``; ``arm_scratch`` (m, 7, 3)). Scratch: ``scratch`` (m, 134) float and ``order``/``results`` (m, W) int rows per muscle, so that
-    the muscles are independent: :data:`assemble_paths_parallel` runs them on numba's threads (same
-    results to the bit), in the order ``muscle_order`` (a permutation, for the threads' balance).
-    ``status`` (m,) receives each muscle's :data:`OK` / :data:`NOT_FINITE`.
+    ``buf.corr``/``buf.corr_body`` (N, 3)/(N,): the corrections of :func:`wrap_gradients` (one planar
+    ellipsoid wrap), filled muscle by muscle. With ``with_arms`` each muscle's moment arms and subtree
+    forces (``buf.arms`` (11, m), ``buf.subtree`` (3, 3, m)) follow its path at once
+    (:func:`~shoulder_pin.kernels.arms.muscle_arms`, from ``frames``, a
+    :class:`~shoulder_pin.kernels.records.JointFrames`). Scratch: ``buf.scratch`` (m, SCRATCH_WIDTH)
+    float, ``buf.arm_scratch`` (m, 7, 3) and ``buf.order``/``buf.results`` (m, W) int rows per muscle, so
+    that the muscles are independent: :data:`assemble_paths_parallel` runs them on numba's threads (same
+    results to the bit), in the order ``schedule.order`` (a permutation, for the threads' balance; a
+    :class:`~shoulder_pin.kernels.records.MuscleSchedule`, rebalanced at the end of each call).
+    ``buf.status`` (m,) receives each muscle's :data:`OK` / :data:`NOT_FINITE`.
     """
-    code = _place(R, t, q_elv, point_body, point_local, moving_index, moving_lin, obstacle_body, obstacle_rotation,
-                  obstacle_translation, stale, world_rate, fresh, seen, is_seen, version, Ro, to, slot_grad)
+    code = _place(R, t, q_elv, plan, buf)
     if code != OK:
         return code
-    n_pts = point_body.shape[0]
+    n_pts = plan.point_body.shape[0]
+    # every field the muscle loop uses, bound before it: numba 0.68's prange loses a write through a record's
+    # field in the loop body (``buf.lengths[m] = x``; a write to a bound array, or in a kernel the loop calls
+    # with the whole record, is kept), so the loop itself reads and writes local arrays only
+    muscle_point_offset, muscle_points, slot_offset = plan.muscle_point_offset, plan.muscle_points, plan.slot_offset
+    slot_kind, slot_method, slot_axis, slot_sign = plan.slot_kind, plan.slot_method, plan.slot_axis, plan.slot_sign
+    slot_obstacle, slot_active, slot_dims, slot_gradient = plan.slot_obstacle, plan.slot_active, plan.slot_dims, plan.slot_gradient
+    tape_muscle, stale, pass_tol, max_passes = plan.tape_muscle, plan.stale, plan.pass_tol, plan.max_passes
+    fresh, seen, is_seen, version = buf.fresh, buf.seen, buf.is_seen, buf.version
+    arc, arc_version, Ro, to, slot_grad = buf.arc, buf.arc_version, buf.Ro, buf.to, buf.slot_grad
+    corr, corr_body, nodes, counts, lengths, status = buf.corr, buf.corr_body, buf.nodes, buf.counts, buf.lengths, buf.status
+    order_rows, result_rows, scratch, arm_scratch = buf.order, buf.results, buf.scratch, buf.arm_scratch
+    tape_start, tape_count, tape_entries, tape_ends = tape.start, tape.count, tape.entries, tape.ends
+    tape_jac, tape_record, tape_fan, xf_count = tape.jac, tape.record, tape.fan, tape.xf_count
+    muscle_order, work = schedule.order, schedule.work
     for slot_in_order in prange(counts.shape[0]):
         m = muscle_order[slot_in_order]  # a permutation that balances prange's static blocks (same results in any order)
         units = _UNIT_BASE  # this muscle's work, in µs of the 2-core dev machine (for the next call's order)
         # this muscle's scratch rows (muscles are independent: prange may spread them over threads)
         order, results = order_rows[m], result_rows[m]
-        P, S, out, best_out, grad = (scratch[m, 0:3], scratch[m, 3:6], scratch[m, 6:14], scratch[m, 14:27],
-                                     scratch[m, 27:34])
-        jac, best_jac = scratch[m, 48:91], scratch[m, 91:134]
+        P, S, out, best_out, grad = (scratch[m, SCRATCH_P], scratch[m, SCRATCH_S], scratch[m, SCRATCH_OUT],
+                                     scratch[m, SCRATCH_BEST], scratch[m, SCRATCH_GRAD])
+        jac, best_jac = scratch[m, SCRATCH_JAC], scratch[m, SCRATCH_BEST_JAC]
         p0, p1 = muscle_point_offset[m], muscle_point_offset[m + 1]
         cnt = p1 - p0
         mn = nodes[m]
@@ -253,13 +287,15 @@ def _assemble(R, t, q_elv,
                         continue
                     # tangent points back in the thorax frame
                     for i in range(3):
-                        best_out[7 + i] = to[ob, i] + Ro[ob, i, 0] * out[0] + Ro[ob, i, 1] * out[1] + Ro[ob, i, 2] * out[2]
-                        best_out[10 + i] = to[ob, i] + Ro[ob, i, 0] * out[3] + Ro[ob, i, 1] * out[4] + Ro[ob, i, 2] * out[5]
+                        best_out[BEST_CANDIDATE_T1 + i] = (to[ob, i] + Ro[ob, i, 0] * out[0] + Ro[ob, i, 1] * out[1]
+                                                           + Ro[ob, i, 2] * out[2])
+                        best_out[BEST_CANDIDATE_T2 + i] = (to[ob, i] + Ro[ob, i, 0] * out[3] + Ro[ob, i, 1] * out[4]
+                                                           + Ro[ob, i, 2] * out[5])
                     if code == _MANDATORY:
                         best_j = j
                         for i in range(6):
-                            best_out[i] = best_out[7 + i]
-                        best_out[6] = out[6]
+                            best_out[i] = best_out[BEST_CANDIDATE_T1 + i]
+                        best_out[BEST_ARC] = out[6]
                         if slot_gradient[g]:
                             for i in range(7):
                                 slot_grad[g, i] = grad[i]
@@ -269,24 +305,26 @@ def _assemble(R, t, q_elv,
                     # WRAPPED: OpenSim's calcPathLengthChange with the end points where it first read them
                     A = seen[a] if is_seen[a] else fresh[a]
                     B = seen[b] if is_seen[b] else fresh[b]
-                    change = (_dist(A[0], A[1], A[2], best_out[7], best_out[8], best_out[9]) + out[6]
-                              + _dist(best_out[10], best_out[11], best_out[12], B[0], B[1], B[2])
+                    t1, t2 = BEST_CANDIDATE_T1, BEST_CANDIDATE_T2
+                    change = (_dist(A[0], A[1], A[2], best_out[t1], best_out[t1 + 1], best_out[t1 + 2]) + out[6]
+                              + _dist(best_out[t2], best_out[t2 + 1], best_out[t2 + 2], B[0], B[1], B[2])
                               - _dist(A[0], A[1], A[2], B[0], B[1], B[2]))
                     _see(a, fresh, seen, is_seen, version)
                     _see(b, fresh, seen, is_seen, version)
                     if change < min_change:
                         best_j, min_change = j, change
                         for i in range(6):
-                            best_out[i] = best_out[7 + i]
-                        best_out[6] = out[6]
+                            best_out[i] = best_out[BEST_CANDIDATE_T1 + i]
+                        best_out[BEST_ARC] = out[6]
                         if jac_mode:
                             best_jac[:] = jac
                 results[pos] = code
                 if best_j >= 0:
                     if tape_muscle[m]:
                         a, b = mn[best_j - 1], mn[best_j]
-                        tape[n_tape, 0], tape[n_tape, 1], tape[n_tape, 2] = g, a, b
-                        tape[n_tape, 3], tape[n_tape, 4] = version[a, 0], version[b, 0]
+                        entry = tape_entries[n_tape]
+                        entry[TAPE_SLOT], entry[TAPE_NODES], entry[TAPE_NODES + 1] = g, a, b
+                        entry[TAPE_VERSIONS], entry[TAPE_VERSIONS + 1] = version[a, 0], version[b, 0]
                         for i in range(3):
                             tape_ends[n_tape, i] = ((fresh[a, 0] - to[ob, 0]) * Ro[ob, 0, i]
                                                     + (fresh[a, 1] - to[ob, 1]) * Ro[ob, 1, i]
@@ -297,13 +335,13 @@ def _assemble(R, t, q_elv,
                         if jac_mode:
                             tape_jac[n_tape] = best_jac
                         else:
-                            tape_jac[n_tape, 42] = 0.0
+                            tape_jac[n_tape, JACOBIAN_FLAG] = 0.0
                         version[w1, 0] = version[w1 + 1, 0] = arc_version[g] = n_tape
                         n_tape += 1
                     for i in range(3):
                         fresh[w1, i] = best_out[i]
                         fresh[w1 + 1, i] = best_out[3 + i]
-                    arc[g] = best_out[6]
+                    arc[g] = best_out[BEST_ARC]
                     if not stale:
                         _see_again(w1, fresh, seen, version)
                         _see_again(w1 + 1, fresh, seen, version)
@@ -332,25 +370,20 @@ def _assemble(R, t, q_elv,
         tape_count[m] = n_tape - tape_start[m]
         status[m] = OK if math.isfinite(lengths[m]) else NOT_FINITE
         if slot_gradient[g0] if n_wraps == 1 else False:  # one planar ellipsoid wrap: its exact gradient
-            _muscle_correction(m, nodes, counts, seen, n_pts, slot_offset, slot_gradient, slot_method, slot_axis,
-                               slot_sign, slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad,
-                               slot_grad, False, corr, corr_body)
+            _muscle_correction(m, nodes, counts, seen, n_pts, plan, Ro, to, P, S, out, grad, slot_grad, False,
+                               corr, corr_body)
         xf_count[m] = 0
         if status[m] == OK and tape_muscle[m]:
             units += _UNIT_ADJOINT * tape_count[m]
-            muscle_adjoint(m, nodes, counts, seen, n_pts, node_body, tape, tape_ends, tape_jac, tape_record, tape_fan,
-                           tape_start, tape_count, version,
-                           arc_version, slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_dims,
-                           obstacle_body, Ro, to, adj, scratch[m, 34:37], scratch[m, 37:40], scratch[m, 40:48],
-                           scratch[m, 27:34], xf_start, xf_count, xf_body, xf_node, xf_pos, xf_force)
+            muscle_adjoint(m, plan, buf, tape, scratch[m, SCRATCH_T1B], scratch[m, SCRATCH_T2B],
+                           scratch[m, SCRATCH_ADJ_OUT], scratch[m, SCRATCH_GRAD])
         if with_arms and status[m] == OK:  # this muscle's moment arms and subtree forces at once
-            muscle_arms(m, nodes, counts, seen, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count,
-                        xf_body, xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes,
-                        dqelv_domega, arm_scratch[m, 0:5], arm_scratch[m, 5], arm_scratch[m, 6], arms, subtree)
+            arm = arm_scratch[m]
+            muscle_arms(m, plan, buf, tape, frames, arm[ARM_TORQUE], arm[ARM_E_PREV], arm[ARM_E_NEXT])
         work[m] = 0.7 * work[m] + 0.3 * units  # a running mean along the calls
-    balance(work, muscle_order, n_blocks, balance_load, balance_index)
-    for m in range(counts.shape[0]):
-        if status[m] != OK:
+    balance(work, muscle_order, schedule.n_blocks, schedule.load, schedule.index)
+    for m in range(buf.counts.shape[0]):
+        if buf.status[m] != OK:
             return NOT_FINITE
     return OK
 
@@ -422,15 +455,35 @@ def _compiled(name: str, parallel: bool):
     entry): one source for both, ``prange`` being ``range`` in the serial one."""
     fn = types.FunctionType(_assemble.__code__, _assemble.__globals__, name)
     fn.__qualname__ = fn.__name__ = name
-    fn.__doc__ = _assemble.__doc__ if not parallel else (
-        ":func:`assemble_paths` with the muscles spread over numba's threads (same results to the bit).")
+    fn.__doc__ = _assemble.__doc__
     return njit(cache=True, parallel=parallel)(fn)
 
 
-#: all muscle paths at one posture, one muscle after the other (see :func:`_assemble`)
-assemble_paths = _compiled("assemble_paths", False)
-#: the same on numba's threads
-assemble_paths_parallel = _compiled("assemble_paths_parallel", True)
+#: the kernel bodies, taking the records as namedtuples
+_assemble_serial = _compiled("_assemble_serial", False)
+_assemble_threads = _compiled("_assemble_threads", True)
+
+
+@njit(cache=True)
+def assemble_paths(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
+    """All muscle paths at one posture, one muscle after the other (see :func:`_assemble`).
+
+    ``plan``, ``buf``, ``tape``, ``frames``, ``schedule``: the records
+    :class:`~shoulder_pin.kernels.records.PathPlanArrays`, :class:`~shoulder_pin.kernels.records.PathBuffers`,
+    :class:`~shoulder_pin.kernels.records.PathTape`, :class:`~shoulder_pin.kernels.records.JointFrames` and
+    :class:`~shoulder_pin.kernels.records.MuscleSchedule`, or plain tuples of their fields in their order
+    (``tuple(record)``, made once): numba 0.68 dispatches a namedtuple argument at ~0.06 µs a field more
+    than a tuple's and keeps ~26 kB of it alive, so the workspace passes plain tuples and the records are
+    rebuilt here, by name, for the kernel (at no cost: the same structs)."""
+    return _assemble_serial(R, t, q_elv, PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), with_arms,
+                            JointFrames(*frames), MuscleSchedule(*schedule))
+
+
+@njit(cache=True)
+def assemble_paths_parallel(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
+    """:func:`assemble_paths` with the muscles spread over numba's threads (same results to the bit)."""
+    return _assemble_threads(R, t, q_elv, PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), with_arms,
+                             JointFrames(*frames), MuscleSchedule(*schedule))
 
 
 @njit(cache=True)
@@ -440,11 +493,11 @@ def _see_again(x, fresh, seen, version):
 
 
 @njit(cache=True)
-def _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
-                       slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr,
+def _muscle_correction(m, nodes, counts, pos, n_pts, plan, Ro, to, P, S, out, grad, slot_grad, compute, corr,
                        corr_body):
     """Muscle ``m``'s part of :func:`wrap_gradients` (its node rows of ``corr``/``corr_body`` must be
     zero / -1 on entry)."""
+    slot_offset, slot_gradient, slot_obstacle = plan.slot_offset, plan.slot_gradient, plan.slot_obstacle
     g = slot_offset[m]
     if slot_offset[m + 1] == g or not slot_gradient[g]:
         return
@@ -465,7 +518,8 @@ def _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient,
                     + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
             S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
                     + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
-        ellipsoid_wrap_gradient(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g], out, grad)
+        ellipsoid_wrap_gradient(P, S, plan.slot_dims[g], plan.slot_axis[g], plan.slot_sign[g], plan.slot_method[g],
+                                out, grad)
         for i in range(7):
             slot_grad[g, i] = grad[i]
     if slot_grad[g, 6] != 1.0:
@@ -479,29 +533,34 @@ def _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient,
                       + Ro[ob, i, 2] * slot_grad[g, 2] - (pos[a, i] - pos[w1, i]) / da)
         corr[b, i] = (Ro[ob, i, 0] * slot_grad[g, 3] + Ro[ob, i, 1] * slot_grad[g, 4]
                       + Ro[ob, i, 2] * slot_grad[g, 5] - (pos[b, i] - pos[w1 + 1, i]) / db)
-    corr_body[a] = corr_body[b] = obstacle_body[ob]
+    corr_body[a] = corr_body[b] = plan.obstacle_body[ob]
 
 
 @njit(cache=True)
-def wrap_gradients(nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
-                   slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, corr, corr_body):
+def wrap_gradients(nodes, counts, pos, plan, Ro, to, P, S, out, grad, slot_grad, corr, corr_body):
+    """:func:`_wrap_gradients` for ``plan`` a :class:`~shoulder_pin.kernels.records.PathPlanArrays` or the plain
+    tuple of its fields (see :func:`assemble_paths`)."""
+    _wrap_gradients(nodes, counts, pos, PathPlanArrays(*plan), Ro, to, P, S, out, grad, slot_grad, corr, corr_body)
+
+
+@njit(cache=True)
+def _wrap_gradients(nodes, counts, pos, plan, Ro, to, P, S, out, grad, slot_grad, corr, corr_body):
     """Exact length gradients where OpenSim's ellipsoid wrap is not an envelope (thorax frame), for paths
     assembled elsewhere (the numpy engine; :func:`assemble_paths` fills ``corr`` itself, muscle by muscle).
 
     For every muscle whose one wrap object is an ellipsoid wrapped by the planar "hybrid" or "midpoint"
-    method (``slot_gradient``, as :func:`assemble_paths` takes it), the segment's end nodes ``a``
-    (before the tangent points) and ``b`` (after) get ``corr[x] = dl/dx - e_x``: the exact gradient of
-    the wrapped length (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`)
+    method (``plan.slot_gradient``; ``plan`` a :class:`~shoulder_pin.kernels.records.PathPlanArrays`), the
+    segment's end nodes ``a`` (before the tangent points) and ``b`` (after) get ``corr[x] = dl/dx - e_x``:
+    the exact gradient of the wrapped length (:func:`~shoulder_pin.kernels.wrap_ellipsoid_gradient.ellipsoid_wrap_gradient`)
     minus the envelope's unit vector from the tangent point, rotated to the thorax frame. ``l`` depends
     on ``x`` relative to the obstacle, so the node's body feels ``corr[x]`` and the obstacle's body
     ``-corr[x]`` at the same place; ``corr_body[x]`` is that body (-1 elsewhere). ``nodes``/``counts``/
     ``pos``: the paths (``pos`` their ``seen`` locations); ``Ro``, ``to``: the obstacle frames. The
     gradients are computed here, into ``slot_grad``. ``P``, ``S`` (3,), ``out``, ``grad`` (7,): scratch.
     """
+    n_pts = plan.point_body.shape[0]
     for x in range(corr.shape[0]):
         corr[x, 0] = corr[x, 1] = corr[x, 2] = 0.0
         corr_body[x] = -1
     for m in range(counts.shape[0]):
-        _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
-                           slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, True, corr,
-                           corr_body)
+        _muscle_correction(m, nodes, counts, pos, n_pts, plan, Ro, to, P, S, out, grad, slot_grad, True, corr, corr_body)

@@ -27,8 +27,19 @@ import numpy as np
 from shoulder_pin.errors import WrappingError
 from shoulder_pin.kernels import arms as _arms
 from shoulder_pin.kernels import paths as _paths
+from shoulder_pin.kernels.records import (
+    ARM_SCRATCH_ROWS,
+    SCRATCH_WIDTH,
+    TAPE_COLUMNS,
+    JointFrames,
+    MuscleSchedule,
+    PathBuffers,
+    PathPlanArrays,
+    PathTape,
+)
 from shoulder_pin.kernels.wrap_ellipsoid import _FAN
 from shoulder_pin.kernels.wrap_ellipsoid_gradient import RECORD as _RECORD
+from shoulder_pin.kernels.wrap_jacobian import JACOBIAN as _JACOBIAN
 
 __all__ = ["PathWorkspace", "kernel_supports", "parallel_available"]
 
@@ -126,7 +137,7 @@ class PathWorkspace:
         # per-muscle scratch rows (the muscles run independently, possibly on several threads)
         self.order = np.zeros((n_mus, max(int(n_wraps.max(initial=0)), 2)), dtype=np.int64)
         self.results = np.zeros_like(self.order)
-        self.scratch = np.zeros((n_mus, 134))
+        self.scratch = np.zeros((n_mus, SCRATCH_WIDTH))  # columns: records.SCRATCH_*
         self.status = np.zeros(n_mus, dtype=np.int64)
         self.P, self.S, self.out = np.zeros(3), np.zeros(3), np.zeros(8)
         width = int(max((c + 2 * k for c, k in zip(counts, n_wraps)), default=1))
@@ -151,9 +162,9 @@ class PathWorkspace:
         n_tape = max(int(capacity.sum()), 1)
         self.version = np.full((len(self.fresh), 2), -1, dtype=np.int64)
         self.arc_version = np.full(max(n_slots, 1), -1, dtype=np.int64)
-        self.tape = np.zeros((n_tape, 5), dtype=np.int64)
+        self.tape = np.zeros((n_tape, TAPE_COLUMNS), dtype=np.int64)  # columns: records.TAPE_*
         self.tape_ends = np.zeros((n_tape, 6))
-        self.tape_jac = np.zeros((n_tape, 43))
+        self.tape_jac = np.zeros((n_tape, _JACOBIAN))
         self.tape_record = np.zeros((n_tape, _RECORD))
         self.tape_fan = np.zeros((n_tape, 4, _FAN - 2))
         self._adj = np.zeros((n_tape, 7))
@@ -173,11 +184,38 @@ class PathWorkspace:
         self.arms = np.zeros((11, n_mus))
         self.subtree = np.zeros((3, 3, n_mus))
         self._torque, self._e0, self._e1 = np.zeros((5, 3)), np.zeros(3), np.zeros(3)
-        self._arm_scratch = np.zeros((n_mus, 7, 3))
-        self._no_frames = (np.zeros((5, 3, 3)), np.zeros((5, 3)), np.zeros(5, dtype=np.int64), np.zeros((2, 3)),
-                           np.zeros(3))
+        self._arm_scratch = np.zeros((n_mus, ARM_SCRATCH_ROWS, 3))  # rows: records.ARM_*
+        self._no_frames = tuple(JointFrames(np.zeros((5, 3, 3)), np.zeros((5, 3)), np.zeros(5, dtype=np.int64),
+                                            np.zeros((2, 3)), np.zeros(3)))
         self.arms_current = False
         self.f_act, self.f_pas, self.fibre_length = np.zeros(n_mus), np.zeros(n_mus), np.zeros(n_mus)
+        # the kernels' arguments, as named records of the arrays above (views of the same memory, built once)
+        self.path_plan = PathPlanArrays(
+            point_body=self.point_body, point_local=self.point_local, moving_index=self.moving_index,
+            moving_lin=self.moving_lin, muscle_point_offset=self.muscle_point_offset, muscle_points=self.muscle_points,
+            slot_offset=self.slot_offset, slot_kind=self.slot_kind, slot_method=self.slot_method,
+            slot_axis=self.slot_axis, slot_sign=self.slot_sign, slot_obstacle=self.slot_obstacle,
+            slot_active=self.slot_active, slot_dims=self.slot_dims, slot_gradient=self.slot_gradient,
+            obstacle_body=self.obstacle_body, obstacle_rotation=self.obstacle_rotation,
+            obstacle_translation=self.obstacle_translation, node_body=self.node_body, tape_muscle=self.tape_muscle,
+            stale=self.stale, pass_tol=self.pass_tol, max_passes=self.max_passes)
+        self.path_buffers = PathBuffers(
+            world_rate=self.world_rate, fresh=self.fresh, seen=self.seen, is_seen=self.is_seen, version=self.version,
+            arc=self.arc, arc_version=self.arc_version, Ro=self.Ro, to=self.to, slot_grad=self.slot_grad,
+            corr=self.corr, corr_body=self.corr_body, nodes=self.nodes, counts=self.counts, lengths=self.lengths,
+            status=self.status, order=self.order, results=self.results, scratch=self.scratch,
+            arm_scratch=self._arm_scratch, arms=self.arms, subtree=self.subtree)
+        self.path_tape = PathTape(
+            start=self.tape_start, count=self.tape_count, entries=self.tape, ends=self.tape_ends, jac=self.tape_jac,
+            record=self.tape_record, fan=self.tape_fan, adj=self._adj, xf_start=self.xf_start,
+            xf_count=self.xf_count, xf_body=self.xf_body, xf_node=self.xf_node, xf_pos=self.xf_pos,
+            xf_force=self.xf_force)
+        self.schedule = MuscleSchedule(order=self.muscle_order, work=self._work, n_blocks=self._n_blocks,
+                                       load=self._balance_load, index=self._balance_index)
+        # what the kernels are called with: the records as plain tuples (faster to dispatch, see
+        # kernels.paths.assemble_paths; the kernels rebuild the records by name)
+        self._plan_args, self._buffer_args = tuple(self.path_plan), tuple(self.path_buffers)
+        self._tape_args, self._schedule_args = tuple(self.path_tape), tuple(self.schedule)
 
     def _cost_estimate(self, n_wraps: np.ndarray) -> np.ndarray:
         """Each muscle's work before the first run (the kernel's units, every wrap wrapping, two passes
@@ -191,26 +229,21 @@ class PathWorkspace:
         """All paths for body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) [m] in the thorax frame
         and the source's shoulder_elv ``q_elv`` [rad]; returns :attr:`lengths` (m,) [m] (a buffer).
 
-        ``joint_frames``: the arguments of :meth:`moment_arms`, whose results (:attr:`arms`,
+        ``joint_frames``: the arguments of :meth:`moment_arms` (a
+        :class:`~shoulder_pin.kernels.records.JointFrames` or a tuple in its order; a plain tuple is passed
+        as it is, anything else converted), whose results (:attr:`arms`,
         :attr:`subtree`) are then computed in the same pass, each muscle right after its path (on the
         same thread); :attr:`arms_current` tells that they belong to this run."""
         with_arms = joint_frames is not None
-        frames = joint_frames if with_arms else self._no_frames
+        if not with_arms:
+            frames = self._no_frames
+        elif type(joint_frames) is tuple:
+            frames = joint_frames
+        else:  # a JointFrames (or a list): as a plain tuple
+            frames = tuple(joint_frames)
         kernel = _paths.assemble_paths_parallel if self.parallel and _PARALLEL_ALLOWED else _paths.assemble_paths
-        status = kernel(
-            R, t, float(q_elv), self.point_body, self.point_local, self.moving_index, self.moving_lin,
-            self.muscle_point_offset, self.muscle_points, self.slot_offset,
-            self.slot_kind, self.slot_method, self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_active,
-            self.slot_dims, self.obstacle_body, self.obstacle_rotation, self.obstacle_translation, self.node_body,
-            self.stale, self.pass_tol, self.max_passes, self.slot_gradient,
-            self.world_rate, self.fresh, self.seen, self.is_seen, self.arc, self.Ro, self.to, self.order,
-            self.results, self.scratch, self.nodes, self.counts, self.lengths, self.slot_grad,
-            self.tape_muscle, self.version, self.arc_version, self.tape, self.tape_ends, self.tape_jac,
-            self.tape_record, self.tape_fan, self.tape_start,
-            self.tape_count, self._adj, self.xf_start, self.xf_count, self.xf_body, self.xf_node, self.xf_pos,
-            self.xf_force, self.corr, self.corr_body, self.status, self.muscle_order, with_arms, *frames,
-            self._arm_scratch, self.arms, self.subtree, self._work, self._n_blocks, self._balance_load,
-            self._balance_index)
+        status = kernel(R, t, float(q_elv), self._plan_args, self._buffer_args, self._tape_args, with_arms, frames,
+                        self._schedule_args)
         self.arms_current = with_arms and status == _paths.OK
         if status != _paths.OK:
             raise WrappingError("muscle path points or lengths are not finite at this posture")
@@ -221,18 +254,15 @@ class PathWorkspace:
         paths ``nodes`` (m, width), ``counts`` (m,), node locations ``pos`` (N, 3) and obstacle frames
         ``Ro`` (O, 3, 3), ``to`` (O, 3) in the thorax frame [m] computed elsewhere (e.g. by the numpy
         engine; :meth:`run` fills them itself)."""
-        _paths.wrap_gradients(nodes, counts, pos, self.n_points, self.slot_offset, self.slot_gradient, self.slot_method,
-                              self.slot_axis, self.slot_sign, self.slot_obstacle, self.slot_dims, self.obstacle_body,
-                              Ro, to, self.P, self.S, self._out, self._grad, self.slot_grad, self.corr, self.corr_body)
+        _paths.wrap_gradients(nodes, counts, pos, self._plan_args, Ro, to, self.P, self.S, self._out, self._grad,
+                              self.slot_grad, self.corr, self.corr_body)
 
     def moment_arms(self, joint_rotation: np.ndarray, joint_centre: np.ndarray, joint_child: np.ndarray,
                     forearm_axes: np.ndarray, dqelv_domega: np.ndarray) -> np.ndarray:
         """Moment arms (11, m) [m] of the last :meth:`run` (see :func:`shoulder_pin.kernels.arms.moment_arms`);
         also fills :attr:`subtree`."""
-        _arms.moment_arms(self.nodes, self.counts, self.seen, self.node_body, self.n_points, self.world_rate,
-                          self.corr, self.corr_body, self.xf_start, self.xf_count, self.xf_body, self.xf_node, self.xf_pos,
-                          self.xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
-                          self._torque, self._e0, self._e1, self.arms, self.subtree)
+        frames = (joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega)  # JointFrames' order
+        _arms.moment_arms(self._plan_args, self._buffer_args, self._tape_args, frames, self._torque, self._e0, self._e1)
         return self.arms
 
     def capacity(self, max_force, optimal_length, slack_length, thickness, passive_on: bool) -> tuple[np.ndarray, np.ndarray]:

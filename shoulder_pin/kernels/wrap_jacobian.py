@@ -34,6 +34,7 @@ import math
 
 import numba
 
+from shoulder_pin.kernels.records import JACOBIAN, JACOBIAN_FLAG
 from shoulder_pin.kernels.wrap_sphere_cylinder import (
     _cross,
     _cylinder_core,
@@ -43,7 +44,7 @@ from shoulder_pin.kernels.wrap_sphere_cylinder import (
 )
 from shoulder_pin.paths.reference.wrapping import MANDATORY, WRAPPED
 
-__all__ = ["cylinder_wrap_jacobian", "jacobian_vjp", "sphere_wrap_vjp"]
+__all__ = ["JACOBIAN", "JACOBIAN_FLAG", "cylinder_wrap_jacobian", "jacobian_vjp", "sphere_wrap_vjp"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -115,7 +116,7 @@ def cylinder_wrap_jacobian(p, s, radius, length, axis, sign, method, out, jac):
         row = rows[i]
         for k in range(6):
             jac[6 * i + k] = row[k]
-    jac[42] = 1.0 if ok else 0.0
+    jac[JACOBIAN_FLAG] = 1.0 if ok else 0.0
     return code
 
 
@@ -126,4 +127,4 @@ def jacobian_vjp(jac, t1b, t2b, arcb, grad):
     for k in range(6):
         grad[k] = (t1b[0] * jac[k] + t1b[1] * jac[6 + k] + t1b[2] * jac[12 + k] + t2b[0] * jac[18 + k]
                    + t2b[1] * jac[24 + k] + t2b[2] * jac[30 + k] + arcb * jac[36 + k])
-    grad[6] = jac[42]
+    grad[6] = jac[JACOBIAN_FLAG]

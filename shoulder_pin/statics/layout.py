@@ -29,6 +29,7 @@ from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.kernels.kinematics import REVOLUTE as _REVOLUTE
 from shoulder_pin.kernels.kinematics import SPHERICAL as _SPHERICAL
 from shoulder_pin.kernels.kinematics import forward_kinematics
+from shoulder_pin.kernels.records import JointFrames
 from shoulder_pin.kernels.statics import contact_columns, fill_qp
 from shoulder_pin.model.frozen import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
 from shoulder_pin.muscles.hill import hill_parameters, muscle_capacity
@@ -124,6 +125,10 @@ class PoseQP:
         self.R_gh = np.zeros((3, 3))
         self.ws = new_path_workspace(model, options.path_mode)  # its own buffers: the tick reads them after the run
         self.gh = GHCoordinates(model)
+        # the moment arms' joint frames: a record of the buffers above (gh.rates: its buffer, refilled per call),
+        # kept as the plain tuple the path kernel takes
+        self._frames = tuple(JointFrames(rotation=self.joint_R, centre=self.joint_c, child=self.joint_child,
+                                         forearm_axes=self.forearm_axes, dqelv_domega=self.gh.rates[1]))
         self._ellipsoid = (np.asarray(e.centre, float), np.ascontiguousarray(e.rotation, dtype=float),
                            np.asarray(e.radii, float), np.asarray(contact_ellipsoid_scales(model), float))
         self.cols, self.dirs = np.zeros((model.nv, 2)), np.zeros((2, 3))
@@ -180,7 +185,7 @@ class PoseQP:
         return self.ws.run(self.R, self.t, self.q_gh[1], self._joint_frames())
 
     def _joint_frames(self) -> tuple:
-        return self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self.gh_rates[1]
+        return self._frames  # JointFrames' fields, as a plain tuple
 
     def moment_arms(self) -> np.ndarray:
         """Moment arms (11, m) [m] and the per-joint subtree forces of the last paths (computed by
