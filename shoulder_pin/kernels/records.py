@@ -1,12 +1,16 @@
-"""Named records of the path kernel's arguments, and the column layouts of its scratch buffers.
+"""Named records of the kernels' arguments, and the column layouts of the path kernel's scratch buffers.
 
-:class:`~shoulder_pin.kernels.workspace.PathWorkspace` builds the records once (arrays it owns; nothing is
-copied per call) and :func:`~shoulder_pin.kernels.paths.assemble_paths` and the kernels it calls read
-their fields by name, so that an argument cannot be swapped for another of the same type: numba types a
-``collections.namedtuple`` as a heterogeneous tuple with field names (cached like any argument type).
-The layouts (``SCRATCH_*``, ``ARM_*``, ``TAPE_*``) are used both where the buffers are allocated and in
-the kernels. Shapes: P path points, G wrap slots, O obstacles, m muscles, N = P + 2 G nodes, W a path's
-most nodes, E tape entries.
+The Python side (:class:`~shoulder_pin.kernels.workspace.PathWorkspace`,
+:class:`~shoulder_pin.statics.layout.PoseQP`) builds each record once, by keyword, from arrays it owns
+(nothing is copied per call), and the kernels read the fields by name, so that an argument cannot be
+swapped for another of the same type. numba types a ``collections.namedtuple`` as a tuple with field
+names; since numba 0.68 dispatches a namedtuple argument slower than a plain tuple (~0.06 µs a field)
+and keeps memory of it alive, the jitted entry points (:func:`~shoulder_pin.kernels.paths.assemble_paths`,
+:func:`~shoulder_pin.kernels.arms.moment_arms`, :func:`~shoulder_pin.kernels.statics.fill_qp`, ...)
+take either the record or ``tuple(record)`` (what the Python side passes, made once) and rebuild the
+record by name before calling the kernel body. The layouts (``SCRATCH_*``, ``ARM_*``, ``TAPE_*``,
+``JACOBIAN*``) are used both where the buffers are allocated and in the kernels. Shapes: P path points,
+G wrap slots, O obstacles, m muscles, N = P + 2 G nodes, W a path's most nodes, E tape entries.
 """
 
 from __future__ import annotations
@@ -14,7 +18,8 @@ from __future__ import annotations
 from collections import namedtuple
 
 __all__ = ["ARM_E_NEXT", "ARM_E_PREV", "ARM_SCRATCH_ROWS", "ARM_TORQUE", "BEST_ARC", "BEST_CANDIDATE_T1",
-           "BEST_CANDIDATE_T2", "JACOBIAN", "JACOBIAN_FLAG", "JointFrames", "MuscleSchedule", "PathBuffers", "PathPlanArrays", "PathTape",
+           "BEST_CANDIDATE_T2", "ContactColumns", "ContactSurface", "JACOBIAN", "JACOBIAN_FLAG", "JointFrames",
+           "MuscleSchedule", "PathBuffers", "PathPlanArrays", "PathTape", "PoseTerms", "QPArrays", "QPLayout",
            "SCRATCH_ADJ_OUT", "SCRATCH_BEST", "SCRATCH_BEST_JAC", "SCRATCH_GRAD", "SCRATCH_JAC", "SCRATCH_OUT",
            "SCRATCH_P", "SCRATCH_S", "SCRATCH_T1B", "SCRATCH_T2B", "SCRATCH_WIDTH", "TAPE_COLUMNS", "TAPE_NODES",
            "TAPE_SLOT", "TAPE_VERSIONS"]
@@ -147,3 +152,55 @@ ARM_SCRATCH_ROWS = ARM_E_NEXT + 1
 
 #: columns of PathTape.entries: the slot, the segment's end nodes (2), the entries behind them (2)
 TAPE_SLOT, TAPE_NODES, TAPE_VERSIONS, TAPE_COLUMNS = 0, 1, 3, 5
+
+
+# -- the pose QP's fill (kernels.statics) ------------------------------------------------------------------
+
+#: the scapulothoracic contact surfaces (kernels.statics.contact_columns): the source's thoracic
+#: ellipsoid, scaled about its centre for each landmark (TS, AI)
+ContactSurface = namedtuple("ContactSurface", [
+    "centre",    # (3,) [m], thorax frame
+    "rotation",  # (3, 3): the ellipsoid's axes
+    "radii",     # (3,) [m]
+    "scales",    # (2,): each landmark's scale of the ellipsoid
+    "tol",       # float [m]: the gap below which a contact may push
+    "scapula",   # int: the body the landmarks move with
+])
+
+#: what kernels.statics.contact_columns writes
+ContactColumns = namedtuple("ContactColumns", [
+    "cols",     # (11, 2): generalized forces of a unit push at TS, AI
+    "dirs",     # (2, 3): the unit normals
+    "allowed",  # (2,) bool: the gap is within tol
+    "normal",   # (3,) scratch
+    "zero3",    # (3,) zeros (no couple)
+])
+
+#: the pose QP's layout, fixed by one build_problem call (kernels.statics.fill_qp)
+QPLayout = namedtuple("QPLayout", [
+    "S",                 # (n_eq, 11): the rows kept
+    "cone_local",        # (k, 3): the glenoid cone's rows in the scapula frame
+    "weights",           # (m,): the criterion's muscle weights
+    "scale",             # (m,): 1/(PCSA·1 MPa), times the fibre-length ratio for volume_stress2 (a buffer)
+    "reg_a",             # float: the activations' regularisation
+    "contact_unit",      # float [N]: the contact unknowns' unit
+    "stress_objective",  # bool: Σ w (F/σ)² criteria (else Σ w a²)
+])
+
+#: the posture's terms of the pose QP (kernels.statics.fill_qp), buffers refilled by the tick's stages
+PoseTerms = namedtuple("PoseTerms", [
+    "arms",             # (11, m) [m]
+    "f_act",            # (m,) [N]: active capacities
+    "f_pas",            # (m,) [N]: passive forces
+    "contact_cols",     # (11, 2): ContactColumns.cols
+    "contact_allowed",  # (2,) bool: ContactColumns.allowed
+    "tau_req",          # (11,): RNEA's torques
+    "tau_ext",          # (11,): the loads' generalized forces
+    "subtree_gh",       # (3, m): each muscle's force on the bodies distal to GH [N per N]
+    "gh_rnea_force",    # (3,) [N]: RNEA's force through GH, thorax frame
+    "gh_load_force",    # (3,) [N]: the loads on the GH subtree
+    "R_scapula",        # (3, 3): the scapula's rotation
+])
+
+#: the pose QP's arrays, filled in place (kernels.statics.fill_qp): n unknowns, GH reaction F = F0 + G x
+QPArrays = namedtuple("QPArrays", ["A_full", "b_full", "H", "g", "A", "b", "C", "u", "ub", "F0", "G"])

@@ -12,15 +12,27 @@ import math
 from numba import njit
 
 from shoulder_pin.kernels.arms import add_generalized_force
+from shoulder_pin.kernels.records import ContactColumns, ContactSurface, JointFrames, PoseTerms, QPArrays, QPLayout
 
 __all__ = ["contact_columns", "fill_qp"]
 
 
 @njit(cache=True)
-def contact_columns(points, centre, rotation, radii, scales, tol, scapula, joint_rotation, joint_centre, joint_child,
-                    forearm_axes, zero3, normal, cols, dirs, allowed):
-    """Scapulothoracic contacts TS, AI (``points`` (2, 3), thorax frame): unit normals ``dirs`` (2, 3),
-    generalized forces of a unit push ``cols`` (11, 2), and ``allowed`` (2,) where the gap ≤ ``tol`` [m]."""
+def contact_columns(points, surface, frames, out):
+    """:func:`_contact_columns` for the records or the plain tuples of their fields (see
+    :mod:`shoulder_pin.kernels.records`)."""
+    _contact_columns(points, ContactSurface(*surface), JointFrames(*frames), ContactColumns(*out))
+
+
+@njit(cache=True)
+def _contact_columns(points, surface, frames, out):
+    """Scapulothoracic contacts TS, AI (``points`` (2, 3), thorax frame) on ``surface`` (a
+    :class:`~shoulder_pin.kernels.records.ContactSurface`), with the joint frames ``frames`` (a
+    :class:`~shoulder_pin.kernels.records.JointFrames`), into ``out`` (a
+    :class:`~shoulder_pin.kernels.records.ContactColumns`): unit normals ``dirs`` (2, 3), generalized forces
+    of a unit push ``cols`` (11, 2), and ``allowed`` (2,) where the gap ≤ ``surface.tol`` [m]."""
+    centre, rotation, radii, scales = surface.centre, surface.rotation, surface.radii, surface.scales
+    normal, cols, dirs, allowed = out.normal, out.cols, out.dirs, out.allowed
     for i in range(2):
         p = points[i]
         d0, d1, d2 = p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]
@@ -36,26 +48,40 @@ def contact_columns(points, centre, rotation, radii, scales, tol, scapula, joint
         nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         normal[0], normal[1], normal[2] = n0 / nn, n1 / nn, n2 / nn
         gap = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * (1.0 - scales[i] / math.sqrt(s2))
-        allowed[i] = abs(gap) <= tol
+        allowed[i] = abs(gap) <= surface.tol
         for k in range(3):
             dirs[i, k] = normal[k]
         for k in range(cols.shape[0]):
             cols[k, i] = 0.0
-        add_generalized_force(joint_rotation, joint_centre, joint_child, forearm_axes, scapula, p, normal, zero3,
-                              cols[:, i])
+        add_generalized_force(frames.rotation, frames.centre, frames.child, frames.forearm_axes, surface.scapula, p,
+                              normal, out.zero3, cols[:, i])
 
 
 @njit(cache=True)
-def fill_qp(arms, f_act, f_pas, cols, allowed, tau_req, tau_ext, S, subtree_gh, gh_rnea_force, gh_load_force,
-            cone_local, R_scapula, w, scale, reg_a, contact_unit, stress_objective,
-            A_full, b_full, H, g, A, b, C, u, ub, F0, G):
-    """Fill the QP in place: ``A_full`` (11, n) muscle and contact columns, ``b_full`` (11,), the kept rows
-    ``A = S A_full``, ``b = S b_full``, the diagonal of ``H`` and ``g`` for the muscles, the contact upper
-    bounds ``ub``, the GH reaction ``F = F0 + G x`` and the cone rows ``C x ≤ u`` (cone in the scapula frame).
+def fill_qp(terms, layout, qp):
+    """:func:`_fill_qp` for the records or the plain tuples of their fields (see
+    :mod:`shoulder_pin.kernels.records`)."""
+    _fill_qp(PoseTerms(*terms), QPLayout(*layout), QPArrays(*qp))
 
-    ``stress_objective``: True for Σ w (F/σ)² criteria (``scale`` = 1/(PCSA·1 MPa) per muscle, times the
-    fibre-length ratio for volume_stress2), False for Σ w a².
+
+@njit(cache=True)
+def _fill_qp(terms, layout, qp):
+    """Fill the QP ``qp`` (a :class:`~shoulder_pin.kernels.records.QPArrays`) in place from the posture's
+    ``terms`` (a :class:`~shoulder_pin.kernels.records.PoseTerms`) and the ``layout`` (a
+    :class:`~shoulder_pin.kernels.records.QPLayout`): ``A_full`` (11, n) muscle and contact columns,
+    ``b_full`` (11,), the kept rows ``A = S A_full``, ``b = S b_full``, the diagonal of ``H`` and ``g`` for
+    the muscles, the contact upper bounds ``ub``, the GH reaction ``F = F0 + G x`` and the cone rows
+    ``C x ≤ u`` (cone in the scapula frame).
+
+    ``layout.stress_objective``: True for Σ w (F/σ)² criteria (``scale`` = 1/(PCSA·1 MPa) per muscle, times
+    the fibre-length ratio for volume_stress2), False for Σ w a².
     """
+    arms, f_act, f_pas, cols, allowed = terms.arms, terms.f_act, terms.f_pas, terms.contact_cols, terms.contact_allowed
+    tau_req, tau_ext, subtree_gh, R_scapula = terms.tau_req, terms.tau_ext, terms.subtree_gh, terms.R_scapula
+    S, cone_local, w, scale = layout.S, layout.cone_local, layout.weights, layout.scale
+    reg_a, contact_unit = layout.reg_a, layout.contact_unit
+    A_full, b_full, H, g, A, b, C, u, ub = qp.A_full, qp.b_full, qp.H, qp.g, qp.A, qp.b, qp.C, qp.u, qp.ub
+    F0, G = qp.F0, qp.G
     n_rows, m = arms.shape[0], arms.shape[1]
     n = A_full.shape[1]
     for r in range(n_rows):
@@ -77,7 +103,7 @@ def fill_qp(arms, f_act, f_pas, cols, allowed, tau_req, tau_ext, S, subtree_gh, 
                 acc += S[i, r] * A_full[r, j]
             A[i, j] = acc
     for j in range(m):
-        if stress_objective:
+        if layout.stress_objective:
             s = f_act[j] * scale[j]
             H[j, j] = 2.0 * w[j] * s * s + 2.0 * reg_a
             g[j] = 2.0 * w[j] * f_act[j] * f_pas[j] * scale[j] * scale[j]
@@ -87,7 +113,7 @@ def fill_qp(arms, f_act, f_pas, cols, allowed, tau_req, tau_ext, S, subtree_gh, 
     for i in range(2):
         ub[m + i] = math.inf if allowed[i] else 0.0
     for k in range(3):
-        acc = gh_load_force[k] - gh_rnea_force[k]
+        acc = terms.gh_load_force[k] - terms.gh_rnea_force[k]
         for j in range(m):
             G[k, j] = subtree_gh[k, j] * f_act[j]
             acc += subtree_gh[k, j] * f_pas[j]

@@ -29,7 +29,7 @@ from shoulder_pin.kernels.arms import add_generalized_force
 from shoulder_pin.kernels.kinematics import REVOLUTE as _REVOLUTE
 from shoulder_pin.kernels.kinematics import SPHERICAL as _SPHERICAL
 from shoulder_pin.kernels.kinematics import forward_kinematics
-from shoulder_pin.kernels.records import JointFrames
+from shoulder_pin.kernels.records import ContactColumns, ContactSurface, JointFrames, PoseTerms, QPArrays, QPLayout
 from shoulder_pin.kernels.statics import contact_columns, fill_qp
 from shoulder_pin.model.frozen import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
 from shoulder_pin.muscles.hill import hill_parameters, muscle_capacity
@@ -145,6 +145,23 @@ class PoseQP:
         self._joint_child_body = np.array([child for child, _bone in REACTION_JOINTS.values()])
         self._glenoid_axis_local = np.array(glenoid_axes()[:, 0])
         self._H_layout, self._g_layout = np.array(qp.H), np.array(qp.g)
+        # the compiled fill's arguments: records of the buffers above, made once, passed as plain tuples
+        # (see shoulder_pin.kernels.records)
+        centre, rot, radii, scales = self._ellipsoid
+        self._contact_surface = tuple(ContactSurface(centre=centre, rotation=rot, radii=radii, scales=scales,
+                                                     tol=float(options.contact_tolerance), scapula=_SCAPULA))
+        self._contact_out = tuple(ContactColumns(cols=self.cols, dirs=self.dirs, allowed=self.allowed,
+                                                 normal=self._normal, zero3=self._zero3))
+        ws = self.ws
+        self._pose_terms = tuple(PoseTerms(arms=ws.arms, f_act=ws.f_act, f_pas=ws.f_pas, contact_cols=self.cols,
+                                           contact_allowed=self.allowed, tau_req=self.tau_req, tau_ext=self.tau_ext,
+                                           subtree_gh=ws.subtree[2], gh_rnea_force=self.gh_rnea,
+                                           gh_load_force=self.gh_load, R_scapula=self.R[_SCAPULA]))
+        self._qp_layout = tuple(QPLayout(S=self.S, cone_local=self.cone_local, weights=self.weights, scale=self.scale,
+                                         reg_a=float(REG_A), contact_unit=float(CONTACT_UNIT),
+                                         stress_objective=bool(self.stress_objective)))
+        self._qp_arrays = tuple(QPArrays(A_full=self.A_full, b_full=self.b_full, H=self.H, g=self.g, A=self.A,
+                                         b=self.b, C=self.C, u=self.u, ub=self.ub, F0=self.F0_gh, G=self.G_gh))
 
     def fill(self, q: np.ndarray, loads: Sequence[Load] = (), velocity: np.ndarray | None = None,
              acceleration: np.ndarray | None = None) -> None:
@@ -209,7 +226,7 @@ class PoseQP:
 
     def assemble(self, loads: Sequence[Load] = ()) -> None:
         """Loads, scapulothoracic contacts and the QP arrays (compiled fill)."""
-        data, ws, R = self.data, self.ws, self.R
+        data = self.data
         self.tau_ext[:] = 0.0
         self.gh_load[:] = 0.0
         self.applied = ()
@@ -221,16 +238,10 @@ class PoseQP:
                                       point, force, couple, self.tau_ext)
                 if body >= _HUMERUS:
                     self.gh_load += force
-        centre, rot, radii, scales = self._ellipsoid
-        contact_columns(self.contact_points, centre, rot, radii, scales, self.options.contact_tolerance, _SCAPULA,
-                        self.joint_R, self.joint_c, self.joint_child, self.forearm_axes, self._zero3, self._normal,
-                        self.cols, self.dirs, self.allowed)
+        contact_columns(self.contact_points, self._contact_surface, self._frames, self._contact_out)
         # RNEA's force through the GH joint, from its joint frame (data.f) to the thorax frame
         np.matmul(self.joint_R[BALL_JOINTS.index("gh")], data.f[self._gh_joint].linear, out=self.gh_rnea)
-        fill_qp(ws.arms, ws.f_act, ws.f_pas, self.cols, self.allowed, self.tau_req, self.tau_ext, self.S, ws.subtree[2],
-                self.gh_rnea, self.gh_load, self.cone_local, R[_SCAPULA], self.weights, self.scale, REG_A,
-                CONTACT_UNIT, self.stress_objective, self.A_full, self.b_full, self.H, self.g, self.A, self.b,
-                self.C, self.u, self.ub, self.F0_gh, self.G_gh)
+        fill_qp(self._pose_terms, self._qp_layout, self._qp_arrays)
         if self.lp:  # the LP criteria's QP keeps the layout's regularisation only (its cost is lp_cost)
             np.copyto(self.H, self._H_layout)
             np.copyto(self.g, self._g_layout)
