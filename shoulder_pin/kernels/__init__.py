@@ -9,7 +9,8 @@ modes, "opensim" and "shortest") and are tested against the reference to round-o
 ``wrap_jacobian``), ``paths`` (OpenSim's wrap loop, one muscle per iteration, serial or threaded),
 ``path_adjoint`` (the reverse pass of two-wrap paths), ``arms`` (moment arms, capacity, generalized
 forces), ``gh`` (the source's GH coordinates), ``kinematics`` (joint and frame placements),
-``statics`` (contacts and the QP fill), ``workspace`` (plan arrays, buffers, the thread choice).
+``statics`` (contacts and the QP fill), ``records`` (the kernels' arguments as named records, the
+scratch buffers' column layouts), ``workspace`` (plan arrays, buffers, the thread choice).
 
 Every kernel is ``@njit(cache=True)``: the first call on a machine compiles them (about a minute in all)
 and caches the machine code in ``__pycache__`` beside the modules; later processes load it in

@@ -464,26 +464,71 @@ _assemble_serial = _compiled("_assemble_serial", False)
 _assemble_threads = _compiled("_assemble_threads", True)
 
 
-@njit(cache=True)
-def assemble_paths(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
-    """All muscle paths at one posture, one muscle after the other (see :func:`_assemble`).
-
-    ``plan``, ``buf``, ``tape``, ``frames``, ``schedule``: the records
-    :class:`~shoulder_pin.kernels.records.PathPlanArrays`, :class:`~shoulder_pin.kernels.records.PathBuffers`,
-    :class:`~shoulder_pin.kernels.records.PathTape`, :class:`~shoulder_pin.kernels.records.JointFrames` and
-    :class:`~shoulder_pin.kernels.records.MuscleSchedule`, or plain tuples of their fields in their order
-    (``tuple(record)``, made once): numba 0.68 dispatches a namedtuple argument at ~0.06 µs a field more
-    than a tuple's and keeps ~26 kB of it alive, so the workspace passes plain tuples and the records are
-    rebuilt here, by name, for the kernel (at no cost: the same structs)."""
-    return _assemble_serial(R, t, q_elv, PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), with_arms,
-                            JointFrames(*frames), MuscleSchedule(*schedule))
+# The entry points take the records' fields flat, in the records' order (PathWorkspace.run passes
+# ``*tuple(record)``; tests/test_kernel_records.py holds the parameter names to the fields), and rebuild the
+# records by name: numba 0.68 dispatches tuple arguments ~1.5 us slower per call than these 73 arrays and
+# scalars (a namedtuple argument slower still, and it keeps memory of it alive).
 
 
 @njit(cache=True)
-def assemble_paths_parallel(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
+def assemble_paths(R, t, q_elv, plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
+                   plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind, plan_slot_method,
+                   plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active, plan_slot_dims,
+                   plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation, plan_obstacle_translation,
+                   plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol, plan_max_passes, buf_world_rate,
+                   buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro, buf_to,
+                   buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status, buf_order,
+                   buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree, tape_start, tape_count,
+                   tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj, tape_xf_start, tape_xf_count,
+                   tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force, with_arms, frames_rotation, frames_centre,
+                   frames_child, frames_forearm_axes, frames_dqelv_domega, schedule_order, schedule_work,
+                   schedule_n_blocks, schedule_load, schedule_index):
+    """All muscle paths at one posture, one muscle after the other (see :func:`_assemble`)."""
+    plan = PathPlanArrays(plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
+                          plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
+                          plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
+                          plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
+                          plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
+                          plan_max_passes)
+    buf = PathBuffers(buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro,
+                      buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status,
+                      buf_order, buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree)
+    tape = PathTape(tape_start, tape_count, tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj,
+                    tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force)
+    frames = JointFrames(frames_rotation, frames_centre, frames_child, frames_forearm_axes, frames_dqelv_domega)
+    schedule = MuscleSchedule(schedule_order, schedule_work, schedule_n_blocks, schedule_load, schedule_index)
+    return _assemble_serial(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule)
+
+
+@njit(cache=True)
+def assemble_paths_parallel(R, t, q_elv, plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
+                            plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
+                            plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
+                            plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
+                            plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
+                            plan_max_passes, buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc,
+                            buf_arc_version, buf_Ro, buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes,
+                            buf_counts, buf_lengths, buf_status, buf_order, buf_results, buf_scratch, buf_arm_scratch,
+                            buf_arms, buf_subtree, tape_start, tape_count, tape_entries, tape_ends, tape_jac,
+                            tape_record, tape_fan, tape_adj, tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node,
+                            tape_xf_pos, tape_xf_force, with_arms, frames_rotation, frames_centre, frames_child,
+                            frames_forearm_axes, frames_dqelv_domega, schedule_order, schedule_work,
+                            schedule_n_blocks, schedule_load, schedule_index):
     """:func:`assemble_paths` with the muscles spread over numba's threads (same results to the bit)."""
-    return _assemble_threads(R, t, q_elv, PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), with_arms,
-                             JointFrames(*frames), MuscleSchedule(*schedule))
+    plan = PathPlanArrays(plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
+                          plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
+                          plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
+                          plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
+                          plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
+                          plan_max_passes)
+    buf = PathBuffers(buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro,
+                      buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status,
+                      buf_order, buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree)
+    tape = PathTape(tape_start, tape_count, tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj,
+                    tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force)
+    frames = JointFrames(frames_rotation, frames_centre, frames_child, frames_forearm_axes, frames_dqelv_domega)
+    schedule = MuscleSchedule(schedule_order, schedule_work, schedule_n_blocks, schedule_load, schedule_index)
+    return _assemble_threads(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule)
 
 
 @njit(cache=True)

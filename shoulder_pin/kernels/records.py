@@ -8,7 +8,9 @@ names; since numba 0.68 dispatches a namedtuple argument slower than a plain tup
 and keeps memory of it alive, the jitted entry points (:func:`~shoulder_pin.kernels.paths.assemble_paths`,
 :func:`~shoulder_pin.kernels.arms.moment_arms`, :func:`~shoulder_pin.kernels.statics.fill_qp`, ...)
 take either the record or ``tuple(record)`` (what the Python side passes, made once) and rebuild the
-record by name before calling the kernel body. The layouts (``SCRATCH_*``, ``ARM_*``, ``TAPE_*``,
+record by name before calling the kernel body; the path kernel's entry points take the fields flat
+(``*tuple(record)``, one dispatch of 73 arguments is ~1.5 µs faster than of 9 with tuples), their
+parameter names held to the records' fields by ``tests/test_kernel_records.py``. The layouts (``SCRATCH_*``, ``ARM_*``, ``TAPE_*``,
 ``JACOBIAN*``) are used both where the buffers are allocated and in the kernels. Shapes: P path points,
 G wrap slots, O obstacles, m muscles, N = P + 2 G nodes, W a path's most nodes, E tape entries.
 """

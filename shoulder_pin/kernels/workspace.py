@@ -212,10 +212,11 @@ class PathWorkspace:
             xf_force=self.xf_force)
         self.schedule = MuscleSchedule(order=self.muscle_order, work=self._work, n_blocks=self._n_blocks,
                                        load=self._balance_load, index=self._balance_index)
-        # what the kernels are called with: the records as plain tuples (faster to dispatch, see
-        # kernels.paths.assemble_paths; the kernels rebuild the records by name)
+        # what the kernels are called with: the records as plain tuples, flat for the path kernel (faster to
+        # dispatch, see kernels.paths.assemble_paths; the kernels rebuild the records by name)
         self._plan_args, self._buffer_args = tuple(self.path_plan), tuple(self.path_buffers)
         self._tape_args, self._schedule_args = tuple(self.path_tape), tuple(self.schedule)
+        self._path_args = self._plan_args + self._buffer_args + self._tape_args  # the path kernel's, flat
 
     def _cost_estimate(self, n_wraps: np.ndarray) -> np.ndarray:
         """Each muscle's work before the first run (the kernel's units, every wrap wrapping, two passes
@@ -242,8 +243,7 @@ class PathWorkspace:
         else:  # a JointFrames (or a list): as a plain tuple
             frames = tuple(joint_frames)
         kernel = _paths.assemble_paths_parallel if self.parallel and _PARALLEL_ALLOWED else _paths.assemble_paths
-        status = kernel(R, t, float(q_elv), self._plan_args, self._buffer_args, self._tape_args, with_arms, frames,
-                        self._schedule_args)
+        status = kernel(R, t, float(q_elv), *self._path_args, with_arms, *frames, *self._schedule_args)
         self.arms_current = with_arms and status == _paths.OK
         if status != _paths.OK:
             raise WrappingError("muscle path points or lengths are not finite at this posture")
