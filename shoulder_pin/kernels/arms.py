@@ -66,43 +66,52 @@ def _add_force_at(x0, x1, x2, body, f0, f1, f2, joint_centre, joint_child, m, to
 @njit(cache=True)
 def moment_arms(plan, buf, tape, frames, torque, e_prev, e_next):
     """:func:`_moment_arms` for the records or the plain tuples of their fields (see
-    :func:`shoulder_pin.kernels.paths.assemble_paths`)."""
+    :mod:`shoulder_pin.kernels.records`)."""
     _moment_arms(PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), JointFrames(*frames), torque, e_prev, e_next)
 
 
 @njit(cache=True)
 def _moment_arms(plan, buf, tape, frames, torque, e_prev, e_next):
     """Fill ``buf.arms`` (11, m) [m] and ``buf.subtree`` (3, 3, m): per ball joint, the force [N per N of
-    tension] a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
+    tension] a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame (:func:`muscle_arms` for
+    every muscle).
 
     The paths are those :func:`shoulder_pin.kernels.paths.assemble_paths` left in ``buf`` (a
-    :class:`~shoulder_pin.kernels.records.PathBuffers`): ``nodes``/``counts``, the node locations ``seen``
-    (N, 3), ``world_rate`` and the exact-gradient corrections ``corr`` (N, 3), ``corr_body`` (N,) of
-    :func:`shoulder_pin.kernels.paths.wrap_gradients` (added to node ``x``'s ``f`` on its body, subtracted
-    on body ``corr_body[x]`` at the same place); ``plan`` (a
-    :class:`~shoulder_pin.kernels.records.PathPlanArrays`): ``node_body`` and the path points' count.
-    ``tape`` (a :class:`~shoulder_pin.kernels.records.PathTape`): the extra point forces ``xf_*`` of
-    :func:`shoulder_pin.kernels.path_adjoint.muscle_adjoint` (paths whose length mixes wrap passes),
-    muscle ``m``'s rows ``xf_start[m]`` on, ``xf_count[m]`` of them. ``frames``: the spherical model's
-    joint frames, a :class:`~shoulder_pin.kernels.records.JointFrames` (``rotation`` (5, 3, 3), ``centre``
-    (5, 3): ``data.oMi``; ``child`` (5,): first body index each joint moves; ``forearm_axes`` (2, 3):
-    elbow and pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH).
-    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
+    :class:`~shoulder_pin.kernels.records.PathBuffers`): ``nodes``/``counts``, the node locations ``seen``,
+    ``world_rate`` and the corrections ``corr``/``corr_body``; ``plan`` (a
+    :class:`~shoulder_pin.kernels.records.PathPlanArrays`): ``node_body`` and the path points' count;
+    ``tape`` (a :class:`~shoulder_pin.kernels.records.PathTape`): the extra point forces ``xf_*``;
+    ``frames``: a :class:`~shoulder_pin.kernels.records.JointFrames`. ``torque`` (5, 3), ``e_prev``,
+    ``e_next`` (3,): scratch.
     """
+    n_pts = plan.point_body.shape[0]
     for m in range(buf.counts.shape[0]):
-        muscle_arms(m, plan, buf, tape, frames, torque, e_prev, e_next)
+        muscle_arms(m, buf.nodes, buf.counts, buf.seen, plan.node_body, n_pts, buf.world_rate, buf.corr, buf.corr_body,
+                    tape.xf_start, tape.xf_count, tape.xf_body, tape.xf_node, tape.xf_pos, tape.xf_force,
+                    frames.rotation, frames.centre, frames.child, frames.forearm_axes, frames.dqelv_domega, torque,
+                    e_prev, e_next, buf.arms, buf.subtree)
 
 
 @njit(cache=True)
-def muscle_arms(m, plan, buf, tape, frames, torque, e_prev, e_next):
-    """Muscle ``m``'s column of :func:`moment_arms` (writes only that column and its scratch)."""
-    pos, node_body, world_rate, corr, corr_body = buf.seen, plan.node_body, buf.world_rate, buf.corr, buf.corr_body
-    arms, subtree = buf.arms, buf.subtree
-    joint_rotation, joint_centre, joint_child = frames.rotation, frames.centre, frames.child
-    n_pts = plan.point_body.shape[0]
+def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
+                xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
+                torque, e_prev, e_next, arms, subtree):
+    """Muscle ``m``'s column of :func:`moment_arms` (writes only that column and its scratch).
+
+    ``pos`` (N, 3): node locations (the ``seen`` ones of :func:`shoulder_pin.kernels.paths.assemble_paths`);
+    ``joint_rotation`` (5, 3, 3), ``joint_centre`` (5, 3): the spherical model's joint frames (``data.oMi``);
+    ``joint_child`` (5,): first body index each joint moves; ``forearm_axes`` (2, 3): elbow and
+    pronation axes in their joint frames; ``dqelv_domega`` (3,): ∂shoulder_elv/∂ω_GH. ``corr`` (N, 3),
+    ``corr_body`` (N,): the exact-gradient corrections of :func:`shoulder_pin.kernels.paths.wrap_gradients`
+    (added to node ``x``'s ``f`` on its body, subtracted on body ``corr_body[x]`` at the same place).
+    ``xf_*``: the extra point forces of :func:`shoulder_pin.kernels.path_adjoint.muscle_adjoint` (paths
+    whose length mixes wrap passes), muscle ``m``'s rows ``xf_start[m]`` on, ``xf_count[m]`` of them.
+    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch. Flat arguments, not the records: it runs
+    inside the path kernel's prange body, where a record captured by the loop made the threaded kernel
+    slower."""
     n_joints = joint_child.shape[0]
-    cnt = buf.counts[m]
-    mn = buf.nodes[m]
+    cnt = counts[m]
+    mn = nodes[m]
     for J in range(n_joints):
         torque[J, 0] = torque[J, 1] = torque[J, 2] = 0.0
     for J in range(3):
@@ -125,13 +134,12 @@ def muscle_arms(m, plan, buf, tape, frames, torque, e_prev, e_next):
             moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
         _add_point_force(pos, x, node_body[x], f0, f1, f2, joint_centre, joint_child, m, torque, subtree)
         e_prev[0], e_prev[1], e_prev[2] = e_next[0], e_next[1], e_next[2]
-    xf_force, xf_pos = tape.xf_force, tape.xf_pos
-    for k in range(tape.xf_start[m], tape.xf_start[m] + tape.xf_count[m]):
+    for k in range(xf_start[m], xf_start[m] + xf_count[m]):
         f0, f1, f2 = xf_force[k, 0], xf_force[k, 1], xf_force[k, 2]
-        x = tape.xf_node[k]
+        x = xf_node[k]
         if x >= 0:
             moving += f0 * world_rate[x, 0] + f1 * world_rate[x, 1] + f2 * world_rate[x, 2]
-        _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], tape.xf_body[k], f0, f1, f2, joint_centre, joint_child,
+        _add_force_at(xf_pos[k, 0], xf_pos[k, 1], xf_pos[k, 2], xf_body[k], f0, f1, f2, joint_centre, joint_child,
                       m, torque, subtree)
     for J in range(n_joints):
         for i in range(3):
@@ -142,9 +150,9 @@ def muscle_arms(m, plan, buf, tape, frames, torque, e_prev, e_next):
             else:
                 if i == 0:
                     arms[9 + J - 3, m] = 0.0
-                arms[9 + J - 3, m] -= local * frames.forearm_axes[J - 3, i]
+                arms[9 + J - 3, m] -= local * forearm_axes[J - 3, i]
     for i in range(3):
-        arms[6 + i, m] -= frames.dqelv_domega[i] * moving
+        arms[6 + i, m] -= dqelv_domega[i] * moving
 
 
 @njit(cache=True)

@@ -62,35 +62,32 @@ def _seed(adj, version, n_pts, x, f0, f1, f2):
 
 
 @njit(cache=True)
-def muscle_adjoint(m, plan, buf, tape, tb, vb, out, grad):
-    """Fill muscle ``m``'s extra point forces (see the module docstring): rows ``tape.xf_start[m]`` on,
-    ``tape.xf_count[m]`` of them.
+def muscle_adjoint(m, nodes, counts, pos, n_pts, node_body, tape, tape_ends, tape_jac, tape_record, tape_fan,
+                   tape_start, tape_count, version,
+                   arc_version, slot_kind, slot_method, slot_axis, slot_sign, slot_obstacle, slot_dims, obstacle_body,
+                   Ro, to, adj, tb, vb, out, grad, xf_start, xf_count, xf_body, xf_node, xf_pos, xf_force):
+    """Fill muscle ``m``'s extra point forces (see the module docstring): rows ``xf_start[m]`` on,
+    ``xf_count[m]`` of them.
 
-    ``plan``, ``buf``, ``tape``: the :class:`~shoulder_pin.kernels.records.PathPlanArrays`,
-    :class:`~shoulder_pin.kernels.records.PathBuffers` and :class:`~shoulder_pin.kernels.records.PathTape`
-    :func:`shoulder_pin.kernels.paths.assemble_paths` filled: the paths ``buf.nodes``/``buf.counts``, their
-    ``seen`` locations, the node and arc versions, the obstacle frames ``buf.Ro``, ``buf.to`` and the tape
-    (``tape.jac``: the cylinders' Jacobians, ``tape.record``/``tape.fan``: the ellipsoids' intermediates,
-    recorded with the wrap; muscle ``m``'s entries: ``tape.start[m]`` on, ``tape.count[m]`` of them);
-    ``tape.adj`` (E, 7) receives the entries' cotangents ``[t1b, t2b, arcb]`` (thorax frame); ``tb``, ``vb``
-    (3,), ``out`` (8,), ``grad`` (7,): scratch. Touches only muscle ``m``'s rows, so muscles may run in
-    parallel.
+    ``nodes``/``counts``/``pos`` (= ``seen``), the tape arrays and the obstacle frames ``Ro``, ``to``
+    are those :func:`shoulder_pin.kernels.paths.assemble_paths` left (``tape_jac``: the cylinders'
+    Jacobians, ``tape_record``/``tape_fan``: the ellipsoids' intermediates, recorded with the wrap;
+    muscle ``m``'s tape entries:
+    ``tape_start[m]`` on, ``tape_count[m]`` of them); ``adj`` (E, 7) holds the entries' cotangents
+    ``[t1b, t2b, arcb]`` (thorax frame); ``tb``, ``vb`` (3,), ``out`` (8,), ``grad`` (7,): scratch.
+    Touches only muscle ``m``'s rows, so muscles may run in parallel. Flat arguments, not the records of
+    :mod:`shoulder_pin.kernels.records`: it runs inside the path kernel's prange body, where a record
+    captured by the loop made the threaded kernel slower.
     """
-    n_pts, node_body, obstacle_body = plan.point_body.shape[0], plan.node_body, plan.obstacle_body
-    slot_kind, slot_method, slot_axis, slot_sign = plan.slot_kind, plan.slot_method, plan.slot_axis, plan.slot_sign
-    slot_obstacle, slot_dims = plan.slot_obstacle, plan.slot_dims
-    pos, version, arc_version, Ro, to = buf.seen, buf.version, buf.arc_version, buf.Ro, buf.to
-    entries, tape_ends, adj = tape.entries, tape.ends, tape.adj
-    xf_start, xf_body, xf_node, xf_pos, xf_force = tape.xf_start, tape.xf_body, tape.xf_node, tape.xf_pos, tape.xf_force
     k = xf_start[m]
-    e0 = tape.start[m]
-    e1 = e0 + tape.count[m]
+    e0 = tape_start[m]
+    e1 = e0 + tape_count[m]
     for e in range(e0, e1):
         for i in range(7):
             adj[e, i] = 0.0
     # 1. the final length: straight segments between seen locations, arcs where the last pass left them
-    cnt = buf.counts[m]
-    mn = buf.nodes[m]
+    cnt = counts[m]
+    mn = nodes[m]
     for j in range(1, cnt):
         a, b = mn[j - 1], mn[j]
         if a >= n_pts and b >= n_pts and (a - n_pts) >> 1 == (b - n_pts) >> 1:
@@ -110,7 +107,7 @@ def muscle_adjoint(m, plan, buf, tape, tb, vb, out, grad):
         if (adj[e, 0] == 0.0 and adj[e, 1] == 0.0 and adj[e, 2] == 0.0 and adj[e, 3] == 0.0
                 and adj[e, 4] == 0.0 and adj[e, 5] == 0.0 and adj[e, 6] == 0.0):
             continue
-        g = entries[e, TAPE_SLOT]
+        g = tape[e, TAPE_SLOT]
         ob = slot_obstacle[g]
         for i in range(3):  # cotangents into the obstacle frame: Roᵀ c
             tb[i] = Ro[ob, 0, i] * adj[e, 0] + Ro[ob, 1, i] * adj[e, 1] + Ro[ob, 2, i] * adj[e, 2]
@@ -120,16 +117,16 @@ def muscle_adjoint(m, plan, buf, tape, tb, vb, out, grad):
         if kind == _KIND_SPHERE:
             sphere_wrap_vjp(P, S, slot_dims[g, 0], slot_axis[g], slot_sign[g], tb, vb, adj[e, 6], grad)
         elif kind == _KIND_CYLINDER:  # its Jacobian came with the wrap
-            jacobian_vjp(tape.jac[e], tb, vb, adj[e, 6], grad)
+            jacobian_vjp(tape_jac[e], tb, vb, adj[e, 6], grad)
         else:  # from the intermediates recorded with the wrap
             ellipsoid_wrap_vjp_recorded(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g],
-                                        tape.record[e], tape.fan[e], out, grad, tb, vb, adj[e, 6])
+                                        tape_record[e], tape_fan[e], out, grad, tb, vb, adj[e, 6])
         if grad[6] != 1.0:
             continue
         ob_body = obstacle_body[ob]
         for end in range(2):
-            x = entries[e, TAPE_NODES + end]
-            src = entries[e, TAPE_VERSIONS + end]
+            x = tape[e, TAPE_NODES + end]
+            src = tape[e, TAPE_VERSIONS + end]
             o = 3 * end
             c0 = Ro[ob, 0, 0] * grad[o] + Ro[ob, 0, 1] * grad[o + 1] + Ro[ob, 0, 2] * grad[o + 2]
             c1 = Ro[ob, 1, 0] * grad[o] + Ro[ob, 1, 1] * grad[o + 1] + Ro[ob, 1, 2] * grad[o + 2]
@@ -147,4 +144,4 @@ def muscle_adjoint(m, plan, buf, tape, tb, vb, out, grad):
             k = _emit(k, node_body[x], x if x < n_pts else -1, q0, q1, q2, c0, c1, c2,
                       xf_body, xf_node, xf_pos, xf_force)
             k = _emit(k, ob_body, -1, q0, q1, q2, -c0, -c1, -c2, xf_body, xf_node, xf_pos, xf_force)
-    tape.xf_count[m] = k - xf_start[m]
+    xf_count[m] = k - xf_start[m]

@@ -169,8 +169,23 @@ def _place(R, t, q_elv, plan, buf):
     return OK
 
 
-def _assemble(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
+def _assemble(R, t, q_elv, plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
+              plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind, plan_slot_method,
+              plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active, plan_slot_dims,
+              plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation, plan_obstacle_translation,
+              plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol, plan_max_passes, buf_world_rate, buf_fresh,
+              buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro, buf_to, buf_slot_grad, buf_corr,
+              buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status, buf_order, buf_results, buf_scratch,
+              buf_arm_scratch, buf_arms, buf_subtree, tape_start, tape_count, tape_entries, tape_ends, tape_jac,
+              tape_record, tape_fan, tape_adj, tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node, tape_xf_pos,
+              tape_xf_force, with_arms, frames_rotation, frames_centre, frames_child, frames_forearm_axes,
+              frames_dqelv_domega, schedule_order, schedule_work, schedule_n_blocks, schedule_load, schedule_index):
     """All muscle paths at one posture; fills the workspace arrays, returns :data:`OK` or :data:`NOT_FINITE`.
+
+    The arguments after ``q_elv`` are the fields of five records, flat and in their order (``plan_*``,
+    ``buf_*``, ``tape_*``, ``with_arms``, ``frames_*``, ``schedule_*``: :mod:`shoulder_pin.kernels.records`),
+    rebuilt here as ``plan``, ``buf``, ``tape``, ``frames``, ``schedule``; below, ``plan.x`` is the
+    argument ``plan_x``.
 
     Inputs: body rotations ``R`` (7, 3, 3) and origins ``t`` (7, 3) in the thorax frame, the source's
     ``shoulder_elv`` ``q_elv`` [rad] (moving points), and ``plan``, a
@@ -211,6 +226,20 @@ def _assemble(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
     :class:`~shoulder_pin.kernels.records.MuscleSchedule`, rebalanced at the end of each call).
     ``buf.status`` (m,) receives each muscle's :data:`OK` / :data:`NOT_FINITE`.
     """
+    # the records, rebuilt by name from the flat arguments (see the note above assemble_paths)
+    plan = PathPlanArrays(plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
+                          plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
+                          plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
+                          plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
+                          plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
+                          plan_max_passes)
+    buf = PathBuffers(buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro,
+                      buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status,
+                      buf_order, buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree)
+    tape = PathTape(tape_start, tape_count, tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj,
+                    tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force)
+    frames = JointFrames(frames_rotation, frames_centre, frames_child, frames_forearm_axes, frames_dqelv_domega)
+    schedule = MuscleSchedule(schedule_order, schedule_work, schedule_n_blocks, schedule_load, schedule_index)
     code = _place(R, t, q_elv, plan, buf)
     if code != OK:
         return code
@@ -228,6 +257,12 @@ def _assemble(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
     order_rows, result_rows, scratch, arm_scratch = buf.order, buf.results, buf.scratch, buf.arm_scratch
     tape_start, tape_count, tape_entries, tape_ends = tape.start, tape.count, tape.entries, tape.ends
     tape_jac, tape_record, tape_fan, xf_count = tape.jac, tape.record, tape.fan, tape.xf_count
+    # ... and what the kernels it calls for each muscle take, flat: a record captured by the loop body made
+    # the threaded kernel slower (the reverse pass, the moment arms and the correction run in it)
+    node_body, obstacle_body, world_rate, arms, subtree = plan.node_body, plan.obstacle_body, buf.world_rate, buf.arms, buf.subtree
+    adj, xf_start, xf_body, xf_node, xf_pos, xf_force = tape.adj, tape.xf_start, tape.xf_body, tape.xf_node, tape.xf_pos, tape.xf_force
+    joint_rotation, joint_centre, joint_child = frames.rotation, frames.centre, frames.child
+    forearm_axes, dqelv_domega = frames.forearm_axes, frames.dqelv_domega
     muscle_order, work = schedule.order, schedule.work
     for slot_in_order in prange(counts.shape[0]):
         m = muscle_order[slot_in_order]  # a permutation that balances prange's static blocks (same results in any order)
@@ -370,16 +405,22 @@ def _assemble(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule):
         tape_count[m] = n_tape - tape_start[m]
         status[m] = OK if math.isfinite(lengths[m]) else NOT_FINITE
         if slot_gradient[g0] if n_wraps == 1 else False:  # one planar ellipsoid wrap: its exact gradient
-            _muscle_correction(m, nodes, counts, seen, n_pts, plan, Ro, to, P, S, out, grad, slot_grad, False,
-                               corr, corr_body)
+            _muscle_correction(m, nodes, counts, seen, n_pts, slot_offset, slot_gradient, slot_method, slot_axis,
+                               slot_sign, slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad,
+                               slot_grad, False, corr, corr_body)
         xf_count[m] = 0
         if status[m] == OK and tape_muscle[m]:
             units += _UNIT_ADJOINT * tape_count[m]
-            muscle_adjoint(m, plan, buf, tape, scratch[m, SCRATCH_T1B], scratch[m, SCRATCH_T2B],
-                           scratch[m, SCRATCH_ADJ_OUT], scratch[m, SCRATCH_GRAD])
+            muscle_adjoint(m, nodes, counts, seen, n_pts, node_body, tape_entries, tape_ends, tape_jac, tape_record,
+                           tape_fan, tape_start, tape_count, version, arc_version, slot_kind, slot_method, slot_axis,
+                           slot_sign, slot_obstacle, slot_dims, obstacle_body, Ro, to, adj, scratch[m, SCRATCH_T1B],
+                           scratch[m, SCRATCH_T2B], scratch[m, SCRATCH_ADJ_OUT], scratch[m, SCRATCH_GRAD], xf_start,
+                           xf_count, xf_body, xf_node, xf_pos, xf_force)
         if with_arms and status[m] == OK:  # this muscle's moment arms and subtree forces at once
             arm = arm_scratch[m]
-            muscle_arms(m, plan, buf, tape, frames, arm[ARM_TORQUE], arm[ARM_E_PREV], arm[ARM_E_NEXT])
+            muscle_arms(m, nodes, counts, seen, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count,
+                        xf_body, xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes,
+                        dqelv_domega, arm[ARM_TORQUE], arm[ARM_E_PREV], arm[ARM_E_NEXT], arms, subtree)
         work[m] = 0.7 * work[m] + 0.3 * units  # a running mean along the calls
     balance(work, muscle_order, schedule.n_blocks, schedule.load, schedule.index)
     for m in range(buf.counts.shape[0]):
@@ -455,80 +496,21 @@ def _compiled(name: str, parallel: bool):
     entry): one source for both, ``prange`` being ``range`` in the serial one."""
     fn = types.FunctionType(_assemble.__code__, _assemble.__globals__, name)
     fn.__qualname__ = fn.__name__ = name
-    fn.__doc__ = _assemble.__doc__
+    fn.__doc__ = _assemble.__doc__ if not parallel else (
+        ":func:`assemble_paths` with the muscles spread over numba's threads (same results to the bit).")
     return njit(cache=True, parallel=parallel)(fn)
-
-
-#: the kernel bodies, taking the records as namedtuples
-_assemble_serial = _compiled("_assemble_serial", False)
-_assemble_threads = _compiled("_assemble_threads", True)
 
 
 # The entry points take the records' fields flat, in the records' order (PathWorkspace.run passes
 # ``*tuple(record)``; tests/test_kernel_records.py holds the parameter names to the fields), and rebuild the
-# records by name: numba 0.68 dispatches tuple arguments ~1.5 us slower per call than these 73 arrays and
-# scalars (a namedtuple argument slower still, and it keeps memory of it alive).
+# records by name at the top: numba 0.68 dispatches tuple arguments ~1.5 us slower per call than these 73
+# arrays and scalars (a namedtuple argument slower still, and it keeps memory of it alive), and a threaded
+# kernel called from a jitted wrapper that took the records measured slower (by ~10-15 us a call).
 
-
-@njit(cache=True)
-def assemble_paths(R, t, q_elv, plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
-                   plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind, plan_slot_method,
-                   plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active, plan_slot_dims,
-                   plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation, plan_obstacle_translation,
-                   plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol, plan_max_passes, buf_world_rate,
-                   buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro, buf_to,
-                   buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status, buf_order,
-                   buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree, tape_start, tape_count,
-                   tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj, tape_xf_start, tape_xf_count,
-                   tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force, with_arms, frames_rotation, frames_centre,
-                   frames_child, frames_forearm_axes, frames_dqelv_domega, schedule_order, schedule_work,
-                   schedule_n_blocks, schedule_load, schedule_index):
-    """All muscle paths at one posture, one muscle after the other (see :func:`_assemble`)."""
-    plan = PathPlanArrays(plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
-                          plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
-                          plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
-                          plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
-                          plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
-                          plan_max_passes)
-    buf = PathBuffers(buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro,
-                      buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status,
-                      buf_order, buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree)
-    tape = PathTape(tape_start, tape_count, tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj,
-                    tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force)
-    frames = JointFrames(frames_rotation, frames_centre, frames_child, frames_forearm_axes, frames_dqelv_domega)
-    schedule = MuscleSchedule(schedule_order, schedule_work, schedule_n_blocks, schedule_load, schedule_index)
-    return _assemble_serial(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule)
-
-
-@njit(cache=True)
-def assemble_paths_parallel(R, t, q_elv, plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
-                            plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
-                            plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
-                            plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
-                            plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
-                            plan_max_passes, buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc,
-                            buf_arc_version, buf_Ro, buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes,
-                            buf_counts, buf_lengths, buf_status, buf_order, buf_results, buf_scratch, buf_arm_scratch,
-                            buf_arms, buf_subtree, tape_start, tape_count, tape_entries, tape_ends, tape_jac,
-                            tape_record, tape_fan, tape_adj, tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node,
-                            tape_xf_pos, tape_xf_force, with_arms, frames_rotation, frames_centre, frames_child,
-                            frames_forearm_axes, frames_dqelv_domega, schedule_order, schedule_work,
-                            schedule_n_blocks, schedule_load, schedule_index):
-    """:func:`assemble_paths` with the muscles spread over numba's threads (same results to the bit)."""
-    plan = PathPlanArrays(plan_point_body, plan_point_local, plan_moving_index, plan_moving_lin,
-                          plan_muscle_point_offset, plan_muscle_points, plan_slot_offset, plan_slot_kind,
-                          plan_slot_method, plan_slot_axis, plan_slot_sign, plan_slot_obstacle, plan_slot_active,
-                          plan_slot_dims, plan_slot_gradient, plan_obstacle_body, plan_obstacle_rotation,
-                          plan_obstacle_translation, plan_node_body, plan_tape_muscle, plan_stale, plan_pass_tol,
-                          plan_max_passes)
-    buf = PathBuffers(buf_world_rate, buf_fresh, buf_seen, buf_is_seen, buf_version, buf_arc, buf_arc_version, buf_Ro,
-                      buf_to, buf_slot_grad, buf_corr, buf_corr_body, buf_nodes, buf_counts, buf_lengths, buf_status,
-                      buf_order, buf_results, buf_scratch, buf_arm_scratch, buf_arms, buf_subtree)
-    tape = PathTape(tape_start, tape_count, tape_entries, tape_ends, tape_jac, tape_record, tape_fan, tape_adj,
-                    tape_xf_start, tape_xf_count, tape_xf_body, tape_xf_node, tape_xf_pos, tape_xf_force)
-    frames = JointFrames(frames_rotation, frames_centre, frames_child, frames_forearm_axes, frames_dqelv_domega)
-    schedule = MuscleSchedule(schedule_order, schedule_work, schedule_n_blocks, schedule_load, schedule_index)
-    return _assemble_threads(R, t, q_elv, plan, buf, tape, with_arms, frames, schedule)
+#: all muscle paths at one posture, one muscle after the other (see :func:`_assemble`)
+assemble_paths = _compiled("assemble_paths", False)
+#: the same on numba's threads
+assemble_paths_parallel = _compiled("assemble_paths_parallel", True)
 
 
 @njit(cache=True)
@@ -538,11 +520,11 @@ def _see_again(x, fresh, seen, version):
 
 
 @njit(cache=True)
-def _muscle_correction(m, nodes, counts, pos, n_pts, plan, Ro, to, P, S, out, grad, slot_grad, compute, corr,
+def _muscle_correction(m, nodes, counts, pos, n_pts, slot_offset, slot_gradient, slot_method, slot_axis, slot_sign,
+                       slot_obstacle, slot_dims, obstacle_body, Ro, to, P, S, out, grad, slot_grad, compute, corr,
                        corr_body):
     """Muscle ``m``'s part of :func:`wrap_gradients` (its node rows of ``corr``/``corr_body`` must be
-    zero / -1 on entry)."""
-    slot_offset, slot_gradient, slot_obstacle = plan.slot_offset, plan.slot_gradient, plan.slot_obstacle
+    zero / -1 on entry; flat arguments: it runs in the path kernel's prange body)."""
     g = slot_offset[m]
     if slot_offset[m + 1] == g or not slot_gradient[g]:
         return
@@ -563,8 +545,7 @@ def _muscle_correction(m, nodes, counts, pos, n_pts, plan, Ro, to, P, S, out, gr
                     + (pos[a, 2] - to[ob, 2]) * Ro[ob, 2, i])
             S[i] = ((pos[b, 0] - to[ob, 0]) * Ro[ob, 0, i] + (pos[b, 1] - to[ob, 1]) * Ro[ob, 1, i]
                     + (pos[b, 2] - to[ob, 2]) * Ro[ob, 2, i])
-        ellipsoid_wrap_gradient(P, S, plan.slot_dims[g], plan.slot_axis[g], plan.slot_sign[g], plan.slot_method[g],
-                                out, grad)
+        ellipsoid_wrap_gradient(P, S, slot_dims[g], slot_axis[g], slot_sign[g], slot_method[g], out, grad)
         for i in range(7):
             slot_grad[g, i] = grad[i]
     if slot_grad[g, 6] != 1.0:
@@ -578,7 +559,7 @@ def _muscle_correction(m, nodes, counts, pos, n_pts, plan, Ro, to, P, S, out, gr
                       + Ro[ob, i, 2] * slot_grad[g, 2] - (pos[a, i] - pos[w1, i]) / da)
         corr[b, i] = (Ro[ob, i, 0] * slot_grad[g, 3] + Ro[ob, i, 1] * slot_grad[g, 4]
                       + Ro[ob, i, 2] * slot_grad[g, 5] - (pos[b, i] - pos[w1 + 1, i]) / db)
-    corr_body[a] = corr_body[b] = plan.obstacle_body[ob]
+    corr_body[a] = corr_body[b] = obstacle_body[ob]
 
 
 @njit(cache=True)
@@ -608,4 +589,6 @@ def _wrap_gradients(nodes, counts, pos, plan, Ro, to, P, S, out, grad, slot_grad
         corr[x, 0] = corr[x, 1] = corr[x, 2] = 0.0
         corr_body[x] = -1
     for m in range(counts.shape[0]):
-        _muscle_correction(m, nodes, counts, pos, n_pts, plan, Ro, to, P, S, out, grad, slot_grad, True, corr, corr_body)
+        _muscle_correction(m, nodes, counts, pos, n_pts, plan.slot_offset, plan.slot_gradient, plan.slot_method,
+                           plan.slot_axis, plan.slot_sign, plan.slot_obstacle, plan.slot_dims, plan.obstacle_body, Ro, to,
+                           P, S, out, grad, slot_grad, True, corr, corr_body)
