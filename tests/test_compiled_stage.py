@@ -525,9 +525,8 @@ def test_realtime_proxsuite_fallback_equals_solve(model):
 #: Transient bytes per tick (tracemalloc peak above the tick's start), measured on the 2-core dev machine:
 #: 2.7 kB median, 2.9 kB max (active-set ticks).
 #: None of it is a numpy array of the problem: numba's unboxing allocates ~48 B per array argument of a
-#: kernel call (the path kernel's ~60 arrays, in its record tuples; fill_qp: 26; the active-set solve: 18),
-#: calls with 20 or more arguments malloc their argument tuples (since the path kernel and the QP fill take
-#: named records, 9 and 3 arguments, a tick's median peak went from 4.6 kB to 3.2 kB on a 2-core AMD EPYC), and
+#: kernel call (assemble_paths: 62 arrays of its 73 arguments, fill_qp: 26 in its 3 records, the active-set
+#: solve: 18), calls with 20 or more arguments malloc their argument tuples, and
 #: Pinocchio returns new small arrays for every M.rotation / M.translation / data.f[j].linear read; the peak
 #: is the largest set alive at once (during the path kernel's call). 5 kB leaves 1.6 kB above the worst
 #: measured and still catches a QP-sized temporary (H is 9.8 kB; A 2.2 kB on top of the ~2.7 kB baseline).
