@@ -17,6 +17,8 @@ import math
 
 from numba import njit
 
+from shoulder_pin.kernels.records import JointFrames, PathBuffers, PathPlanArrays, PathTape
+
 __all__ = ["add_generalized_force", "capacity", "moment_arms", "moment_arms_from_points", "muscle_arms"]
 
 _B1 = (0.814483478343008, 0.433004984392647, 0.100)
@@ -62,11 +64,39 @@ def _add_force_at(x0, x1, x2, body, f0, f1, f2, joint_centre, joint_child, m, to
 
 
 @njit(cache=True)
-def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body, xf_node,
-                xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega, torque,
-                e_prev, e_next, arms, subtree):
-    """Fill ``arms`` (11, m) [m] and ``subtree`` (3, 3, m): per ball joint, the force [N per N of tension]
-    a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame.
+def moment_arms(plan, buf, tape, frames, torque, e_prev, e_next):
+    """:func:`_moment_arms` for the records or the plain tuples of their fields (see
+    :mod:`shoulder_pin.kernels.records`)."""
+    _moment_arms(PathPlanArrays(*plan), PathBuffers(*buf), PathTape(*tape), JointFrames(*frames), torque, e_prev, e_next)
+
+
+@njit(cache=True)
+def _moment_arms(plan, buf, tape, frames, torque, e_prev, e_next):
+    """Fill ``buf.arms`` (11, m) [m] and ``buf.subtree`` (3, 3, m): per ball joint, the force [N per N of
+    tension] a muscle exerts on the bodies distal to it (−Σ f_j), thorax frame (:func:`muscle_arms` for
+    every muscle).
+
+    The paths are those :func:`shoulder_pin.kernels.paths.assemble_paths` left in ``buf`` (a
+    :class:`~shoulder_pin.kernels.records.PathBuffers`): ``nodes``/``counts``, the node locations ``seen``,
+    ``world_rate`` and the corrections ``corr``/``corr_body``; ``plan`` (a
+    :class:`~shoulder_pin.kernels.records.PathPlanArrays`): ``node_body`` and the path points' count;
+    ``tape`` (a :class:`~shoulder_pin.kernels.records.PathTape`): the extra point forces ``xf_*``;
+    ``frames``: a :class:`~shoulder_pin.kernels.records.JointFrames`. ``torque`` (5, 3), ``e_prev``,
+    ``e_next`` (3,): scratch.
+    """
+    n_pts = plan.point_body.shape[0]
+    for m in range(buf.counts.shape[0]):
+        muscle_arms(m, buf.nodes, buf.counts, buf.seen, plan.node_body, n_pts, buf.world_rate, buf.corr, buf.corr_body,
+                    tape.xf_start, tape.xf_count, tape.xf_body, tape.xf_node, tape.xf_pos, tape.xf_force,
+                    frames.rotation, frames.centre, frames.child, frames.forearm_axes, frames.dqelv_domega, torque,
+                    e_prev, e_next, buf.arms, buf.subtree)
+
+
+@njit(cache=True)
+def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
+                xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
+                torque, e_prev, e_next, arms, subtree):
+    """Muscle ``m``'s column of :func:`moment_arms` (writes only that column and its scratch).
 
     ``pos`` (N, 3): node locations (the ``seen`` ones of :func:`shoulder_pin.kernels.paths.assemble_paths`);
     ``joint_rotation`` (5, 3, 3), ``joint_centre`` (5, 3): the spherical model's joint frames (``data.oMi``);
@@ -76,19 +106,9 @@ def moment_arms(nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_bod
     (added to node ``x``'s ``f`` on its body, subtracted on body ``corr_body[x]`` at the same place).
     ``xf_*``: the extra point forces of :func:`shoulder_pin.kernels.path_adjoint.muscle_adjoint` (paths
     whose length mixes wrap passes), muscle ``m``'s rows ``xf_start[m]`` on, ``xf_count[m]`` of them.
-    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch.
-    """
-    for m in range(counts.shape[0]):
-        muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
-                    xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
-                    torque, e_prev, e_next, arms, subtree)
-
-
-@njit(cache=True)
-def muscle_arms(m, nodes, counts, pos, node_body, n_pts, world_rate, corr, corr_body, xf_start, xf_count, xf_body,
-                xf_node, xf_pos, xf_force, joint_rotation, joint_centre, joint_child, forearm_axes, dqelv_domega,
-                torque, e_prev, e_next, arms, subtree):
-    """Muscle ``m``'s column of :func:`moment_arms` (writes only that column and its scratch)."""
+    ``torque`` (5, 3), ``e_prev``, ``e_next`` (3,): scratch. Flat arguments, not the records: it runs
+    inside the path kernel's prange body, where a record captured by the loop made the threaded kernel
+    slower."""
     n_joints = joint_child.shape[0]
     cnt = counts[m]
     mn = nodes[m]

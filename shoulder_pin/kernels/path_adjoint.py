@@ -32,6 +32,7 @@ import math
 
 from numba import njit
 
+from shoulder_pin.kernels.records import TAPE_NODES, TAPE_SLOT, TAPE_VERSIONS
 from shoulder_pin.kernels.wrap_ellipsoid_gradient import ellipsoid_wrap_vjp_recorded
 from shoulder_pin.kernels.wrap_jacobian import jacobian_vjp, sphere_wrap_vjp
 
@@ -74,7 +75,9 @@ def muscle_adjoint(m, nodes, counts, pos, n_pts, node_body, tape, tape_ends, tap
     muscle ``m``'s tape entries:
     ``tape_start[m]`` on, ``tape_count[m]`` of them); ``adj`` (E, 7) holds the entries' cotangents
     ``[t1b, t2b, arcb]`` (thorax frame); ``tb``, ``vb`` (3,), ``out`` (8,), ``grad`` (7,): scratch.
-    Touches only muscle ``m``'s rows, so muscles may run in parallel.
+    Touches only muscle ``m``'s rows, so muscles may run in parallel. Flat arguments, not the records of
+    :mod:`shoulder_pin.kernels.records`: it runs inside the path kernel's prange body, where a record
+    captured by the loop made the threaded kernel slower.
     """
     k = xf_start[m]
     e0 = tape_start[m]
@@ -104,7 +107,7 @@ def muscle_adjoint(m, nodes, counts, pos, n_pts, node_body, tape, tape_ends, tap
         if (adj[e, 0] == 0.0 and adj[e, 1] == 0.0 and adj[e, 2] == 0.0 and adj[e, 3] == 0.0
                 and adj[e, 4] == 0.0 and adj[e, 5] == 0.0 and adj[e, 6] == 0.0):
             continue
-        g = tape[e, 0]
+        g = tape[e, TAPE_SLOT]
         ob = slot_obstacle[g]
         for i in range(3):  # cotangents into the obstacle frame: Roᵀ c
             tb[i] = Ro[ob, 0, i] * adj[e, 0] + Ro[ob, 1, i] * adj[e, 1] + Ro[ob, 2, i] * adj[e, 2]
@@ -122,8 +125,8 @@ def muscle_adjoint(m, nodes, counts, pos, n_pts, node_body, tape, tape_ends, tap
             continue
         ob_body = obstacle_body[ob]
         for end in range(2):
-            x = tape[e, 1 + end]
-            src = tape[e, 3 + end]
+            x = tape[e, TAPE_NODES + end]
+            src = tape[e, TAPE_VERSIONS + end]
             o = 3 * end
             c0 = Ro[ob, 0, 0] * grad[o] + Ro[ob, 0, 1] * grad[o + 1] + Ro[ob, 0, 2] * grad[o + 2]
             c1 = Ro[ob, 1, 0] * grad[o] + Ro[ob, 1, 1] * grad[o + 1] + Ro[ob, 1, 2] * grad[o + 2]
