@@ -236,7 +236,7 @@ class PathWorkspace:
         :attr:`subtree`) are then computed in the same pass, each muscle right after its path (on the
         same thread); :attr:`arms_current` tells that they belong to this run."""
         with_arms = joint_frames is not None
-        if not with_arms:
+        if joint_frames is None:
             frames = self._no_frames
         elif type(joint_frames) is tuple:
             frames = joint_frames
