@@ -245,7 +245,7 @@ def _public_api_us(model: ShoulderModel, postures: list, qs: list[np.ndarray], l
     * ``trajectory_us_per_pose``: :func:`~shoulder_pin.statics.trajectory.solve_trajectory` over all postures,
       per pose (p50 of 3 runs);
     * ``model_api_us``: ``model.muscle_lengths``, ``model.moment_arms`` and ``model.muscle_capacity`` of
-      one posture, the three calls together;
+      one posture, the three calls together (a pass of its own over the postures);
     * ``tick_us``: :meth:`RealtimeSolver.solve` with a (14,) ``q`` on the same postures;
     * ``ratios``: solve / tick on the p50s (timed interleaved, posture by posture), trajectory per pose /
       tick per pose (each trajectory run next to a pass of ticks over the same postures).
@@ -265,21 +265,20 @@ def _public_api_us(model: ShoulderModel, postures: list, qs: list[np.ndarray], l
         model.moment_arms(p)
         model.muscle_capacity(p)
 
-    # interleaved per posture, so that the machine's drift hits all three alike
+    # tick and solve() interleaved per posture, so that the machine's drift hits both alike
     clock = time.perf_counter
-    tick_s, solve_s, api_s = [], [], []
+    tick_s, solve_s = [], []
     for p, q in zip(postures, qs):
         t0 = clock()
         rt.solve(q, loads)
         t1 = clock()
         solve(model, p, loads, data=data)
         t2 = clock()
-        model_api(p)
-        t3 = clock()
         tick_s.append(t1 - t0)
         solve_s.append(t2 - t1)
-        api_s.append(t3 - t2)
-    tick, solve_t, api = percentiles_us(tick_s), percentiles_us(solve_s), percentiles_us(api_s)
+    tick, solve_t = percentiles_us(tick_s), percentiles_us(solve_s)
+    # the model API on its own pass (as a user calls it: three calls on one posture)
+    api = percentiles_us(_time(model_api, postures))
     # trajectory runs alternate with passes of ticks over the same postures
     runs, tick_runs = [], []
     for _ in range(3):

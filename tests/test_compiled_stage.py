@@ -697,8 +697,8 @@ def test_kinematics_kernel_equals_pinocchio(model):
         pin.framesForwardKinematics(model.pin_spherical, data, q)
         for i, name in enumerate(names):
             M = data.oMf[model.frame_ids[name]]
-            np.testing.assert_allclose(rp._frame_R[i], M.rotation, rtol=0, atol=1e-15)
-            np.testing.assert_allclose(rp._frame_t[i], M.translation, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(rp.fk._frame_R[i], M.rotation, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(rp.fk._frame_t[i], M.translation, rtol=0, atol=1e-15)
         for J in range(5):
             np.testing.assert_allclose(rp.joint_R[J], data.oMi[J + 1].rotation, rtol=0, atol=1e-15)
             np.testing.assert_allclose(rp.joint_c[J], data.oMi[J + 1].translation, rtol=0, atol=1e-15)

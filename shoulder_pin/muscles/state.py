@@ -22,10 +22,13 @@ from shoulder_pin.errors import PostureError, UnknownNameError
 from shoulder_pin.model.data import ShoulderData
 from shoulder_pin.model.frozen import BODIES, Model
 from shoulder_pin.muscles.hill import PASSIVE_MODES, hill_parameters, muscle_capacity
-from shoulder_pin.paths.assemble import PATH_MODES, gh_coordinates, new_path_workspace
-from shoulder_pin.posture.pose import Posture, forward_kinematics, joint_frames
+from shoulder_pin.paths.assemble import PATH_MODES, GHCoordinates, new_path_workspace
+from shoulder_pin.paths.frames import CompiledKinematics
+from shoulder_pin.posture.pose import Posture
 
 __all__ = ["MuscleState", "muscle_state"]
+
+_SCAPULA, _HUMERUS = BODIES.index("scapula"), BODIES.index("humerus")
 
 
 @dataclass(frozen=True)
@@ -53,9 +56,9 @@ class _StateBuffers:
         self.ws = new_path_workspace(model, mode)
         self.key: bytes | None = None
         self.passive: str | None = None
-        self.body_ids = tuple(model.frame_ids[b] for b in BODIES)
-        self.R, self.t = np.zeros((len(BODIES), 3, 3)), np.zeros((len(BODIES), 3))
-        self.f_pas = np.zeros(model.n_muscles)
+        self.fk = CompiledKinematics(model)
+        self.gh = GHCoordinates(model)
+        self.R_gh = np.zeros((3, 3))
         self.views: MuscleState | None = None
 
 
@@ -80,13 +83,11 @@ def muscle_state(model: Model, posture: Posture, mode: str = "opensim", passive:
     ws = buf.ws
     if key != buf.key:
         buf.key = None  # invalid until the run below succeeds
-        pdata = forward_kinematics(model, posture, data)
-        for i, fid in enumerate(buf.body_ids):
-            M = pdata.oMf[fid]
-            buf.R[i], buf.t[i] = M.rotation, M.translation
-        q_gh, rates = gh_coordinates(model, data)(np.ascontiguousarray(posture.gh), posture)
-        jR, jc, child, axes = joint_frames(model, pdata)
-        ws.run(buf.R, buf.t, q_gh[1], (jR, jc, child, axes, rates[1].copy()))
+        fk = buf.fk
+        fk.run(q)  # compiled: bodies and joints, no Pinocchio call
+        np.matmul(fk.R[_SCAPULA].T, fk.R[_HUMERUS], out=buf.R_gh)
+        q_gh, rates = buf.gh(buf.R_gh, posture)
+        ws.run(fk.R, fk.t, q_gh[1], (fk.joint_R, fk.joint_c, fk.joint_child, fk.forearm_axes, rates[1]))
         buf.key, buf.passive = key, None
     if passive != buf.passive:
         p = hill_parameters(model)

@@ -26,14 +26,12 @@ import numpy as np
 import pinocchio as pin
 
 from shoulder_pin.kernels.arms import add_generalized_force
-from shoulder_pin.kernels.kinematics import REVOLUTE as _REVOLUTE
-from shoulder_pin.kernels.kinematics import SPHERICAL as _SPHERICAL
-from shoulder_pin.kernels.kinematics import forward_kinematics
 from shoulder_pin.kernels.records import ContactColumns, ContactSurface, JointFrames, PoseTerms, QPArrays, QPLayout
 from shoulder_pin.kernels.statics import contact_columns, fill_qp
-from shoulder_pin.model.frozen import BALL_JOINTS, BODIES, JOINT_CHILD_BODY, Model
+from shoulder_pin.model.frozen import BALL_JOINTS, BODIES, Model
 from shoulder_pin.muscles.hill import hill_parameters, muscle_capacity
 from shoulder_pin.paths.assemble import GHCoordinates, new_path_workspace
+from shoulder_pin.paths.frames import CompiledKinematics
 from shoulder_pin.posture.pose import Posture
 from shoulder_pin.posture.rhythm import contact_ellipsoid_scales
 from shoulder_pin.solvers import QPProblem
@@ -100,28 +98,13 @@ class PoseQP:
         self._zero_v = np.zeros(model.nv)
         self._q = np.zeros(self.pm.nq)
         self._frames_current = False
-        # compiled kinematics: the body frames (BODIES order), then the TS and AI contact landmarks
-        pm = self.pm
+        # compiled kinematics: the body frames (BODIES order), the TS and AI contact landmarks, the joints
         e = model.thoracic_ellipsoid
-        frames = [pm.frames[model.frame_ids[n]] for n in (*BODIES, *e.landmarks)]
-        self._fk = (np.array(pm.parents, dtype=np.int64),
-                    np.array([_SPHERICAL if pm.joints[i].nq == 4 else _REVOLUTE for i in range(pm.njoints)], dtype=np.int64),
-                    np.array([pm.joints[i].idx_q for i in range(pm.njoints)], dtype=np.int64),
-                    np.array([np.asarray(pm.joints[i].extract().axis, float) if pm.joints[i].nq == 1 and i > 0
-                              else np.zeros(3) for i in range(pm.njoints)]),
-                    np.array([pm.jointPlacements[i].rotation for i in range(pm.njoints)]),
-                    np.array([pm.jointPlacements[i].translation for i in range(pm.njoints)]),
-                    np.array([f.parentJoint for f in frames], dtype=np.int64),
-                    np.array([f.placement.rotation for f in frames]), np.array([f.placement.translation for f in frames]))
-        self._joint_R_all, self._joint_t_all = np.zeros((pm.njoints, 3, 3)), np.zeros((pm.njoints, 3))
-        self._frame_R, self._frame_t = np.zeros((len(frames), 3, 3)), np.zeros((len(frames), 3))
-        self._fk_work = np.zeros((2, 3, 3))
-        nb = len(BODIES)
-        self.R, self.t = self._frame_R[:nb], self._frame_t[:nb]  # views: filled by the kinematics kernel
-        self.contact_points = self._frame_t[nb:nb + 2]
-        self.joint_R, self.joint_c = self._joint_R_all[1:6], self._joint_t_all[1:6]
-        self.joint_child = np.array(JOINT_CHILD_BODY, dtype=np.int64)
-        self.forearm_axes = np.array([np.asarray(self.pm.joints[J].extract().axis, float) for J in (4, 5)])
+        self.fk = CompiledKinematics(model, e.landmarks)
+        self.R, self.t = self.fk.R, self.fk.t  # views: filled by the kinematics kernel
+        self.contact_points = self.fk.extra_points
+        self.joint_R, self.joint_c = self.fk.joint_R, self.fk.joint_c
+        self.joint_child, self.forearm_axes = self.fk.joint_child, self.fk.forearm_axes
         self.R_gh = np.zeros((3, 3))
         self.ws = new_path_workspace(model, options.path_mode)  # its own buffers: the tick reads them after the run
         self.gh = GHCoordinates(model)
@@ -184,8 +167,7 @@ class PoseQP:
         v = self._zero_v if velocity is None else velocity
         a = self._zero_v if acceleration is None else acceleration
         self.tau_req[:] = pin.rnea(pm, data, q, v, a)  # fills data.f (joint frames)
-        forward_kinematics(q, *self._fk, self._joint_R_all, self._joint_t_all, self._frame_R, self._frame_t,
-                           self._fk_work)
+        self.fk.run(q)
         R = self.R
         np.matmul(R[_SCAPULA].T, R[_HUMERUS], out=self.R_gh)
         self.q_gh, self.gh_rates = self.gh(self.R_gh)
