@@ -41,7 +41,7 @@ from shoulder_pin.solvers.active_set import (
 )
 from shoulder_pin.statics import PROXQP_DEFAULTS, StaticsOptions, build_problem, solve
 from shoulder_pin.statics.loads import PointForce, generalized_force
-from shoulder_pin.statics.solution import RESIDUAL_TOL, fallback_solvers
+from shoulder_pin.statics.solution import fallback_solvers, in_equilibrium
 
 __all__ = [
     "DEFAULT_MASSES",
@@ -243,8 +243,7 @@ class _RhsSweep:
         self.have_active_set = False
         # no exact solve: an answer is kept as optimal only if it is finite and in equilibrium
         for res in candidates:
-            if res.status == "optimal" and np.isfinite(res.x).all() and \
-                    (not qp.n_eq or np.max(np.abs(qp.A @ res.x - b)) <= RESIDUAL_TOL):
+            if res.status == "optimal" and in_equilibrium(qp, res.x, b):
                 return np.asarray(res.x), "optimal"
         return np.where(np.isfinite(x), x, 0.0), status if status != "optimal" else "error"
 

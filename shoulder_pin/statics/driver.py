@@ -27,14 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from shoulder_pin.solvers import ProxQPSolver, QPProblem, solve_qp
+from shoulder_pin.errors import SolverError
+from shoulder_pin.solvers import ProxQPSolver, QPProblem, QPResult
 from shoulder_pin.solvers.active_set import (
     active_set_from_multipliers,
     solve_active_set_iterating,
 )
 from shoulder_pin.statics.layout import PoseQP
 from shoulder_pin.statics.options import PROXQP_DEFAULTS
-from shoulder_pin.statics.solution import RESIDUAL_TOL, fallback_solvers
+from shoulder_pin.statics.solution import RESIDUAL_TOL, first_fallback
 
 __all__ = ["ACTIVE_SET_MAX_CHANGES", "ACTIVE_SET_TOL", "BOUND_TOL", "QPDriver"]
 
@@ -115,17 +116,21 @@ class QPDriver:
             status = "error"
         self.have_active_set = False
         if self.fallback and (status != "infeasible" or self.fallback_on_infeasible):
-            for name in fallback_solvers():
-                try:
-                    res = solve_qp(QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb,
-                                                   ub=pr.ub), name)
-                except Exception:  # a back-end that refuses the problem: try the next  # noqa: BLE001
-                    continue
-                if res.status == "optimal":
-                    np.copyto(self.x, res.x)
-                    if self.accept():
-                        self.method = name
-                        return "optimal", iterations
+            try:
+                qp = QPProblem.build(pr.H, pr.g, A=pr.A, b=pr.b, C=pr.C, l=pr.l, u=pr.u, lb=pr.lb, ub=pr.ub)
+            except SolverError:  # data no back-end accepts (e.g. bounds crossing): nothing to fall back on
+                return status, iterations
+
+            def take(res: QPResult) -> bool:  # the driver's own checks, bounds included, on self.x
+                if res.status != "optimal":
+                    return False
+                np.copyto(self.x, res.x)
+                return self.accept()
+
+            res = first_fallback(qp, take)
+            if res is not None:
+                self.method = res.solver
+                return "optimal", iterations
         return status, iterations
 
     def data_finite(self) -> bool:

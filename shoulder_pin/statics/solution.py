@@ -12,13 +12,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from shoulder_pin.errors import InfeasibleLoadError, OptionError, SolverError
 from shoulder_pin.model.frozen import Model
-from shoulder_pin.solvers import QPResult, solve_lp, solve_qp
+from shoulder_pin.solvers import QPProblem, QPResult, solve_lp, solve_qp
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,
     LP_CRITERIA,
@@ -27,7 +27,8 @@ from shoulder_pin.statics.options import (
 )
 from shoulder_pin.statics.problem import StaticProblem
 
-__all__ = ["RESIDUAL_TOL", "StaticSolution", "solution_from_problem", "solve_problem", "solve_with_named_solver"]
+__all__ = ["RESIDUAL_TOL", "StaticSolution", "answer_accepted", "fallback_solvers", "first_fallback", "in_equilibrium",
+           "solution_from_problem", "solve_problem", "solve_with_named_solver"]
 
 #: an equilibrium residual above this [N·m] is never reported as optimal
 RESIDUAL_TOL = 1e-6
@@ -133,24 +134,40 @@ def solve_problem(model: Model, problem: StaticProblem, *, solver: str = "proxqp
     """
     t0 = time.perf_counter()
     res, x = solve_with_named_solver(problem, solver, **solver_options)
-    if solver == "proxqp" and problem.options.criterion not in LP_CRITERIA and not _accepted(problem, res, x):
-        for other in fallback_solvers():
-            try:
-                res2, x2 = solve_with_named_solver(problem, other)
-            except Exception:  # a back-end that refuses the problem: try the next  # noqa: BLE001
-                continue
-            if _accepted(problem, res2, x2):
-                res, x = res2, x2
-                break
+    if solver == "proxqp" and problem.options.criterion not in LP_CRITERIA and not answer_accepted(problem.qp, res):
+        other = first_fallback(problem.qp)
+        if other is not None:
+            res, x = other, other.x
     elapsed = time.perf_counter() - t0
     return solution_from_problem(model, problem, res, x, elapsed, diagnose)
 
 
-def _accepted(problem: StaticProblem, res: QPResult, x: np.ndarray) -> bool:
-    """The checks of an "optimal" answer: finite and in equilibrium to :data:`RESIDUAL_TOL`."""
-    qp = problem.qp
-    return res.status == "optimal" and bool(np.all(np.isfinite(x))) and \
-        (not qp.n_eq or float(np.max(np.abs(qp.A @ x - qp.b))) <= RESIDUAL_TOL)
+def in_equilibrium(qp: QPProblem, x: np.ndarray, b: np.ndarray | None = None) -> bool:
+    """``x`` finite and ``|A x − b|`` ≤ :data:`RESIDUAL_TOL` (``b`` defaults to ``qp.b``; NaN-safe)."""
+    if not np.isfinite(x).all():
+        return False
+    if not qp.n_eq:
+        return True
+    return float(np.max(np.abs(qp.A @ x - (qp.b if b is None else b)))) <= RESIDUAL_TOL
+
+
+def answer_accepted(qp: QPProblem, res: QPResult) -> bool:
+    """The checks of a solver's "optimal": its status, and its ``x`` finite and in equilibrium."""
+    return res.status == "optimal" and in_equilibrium(qp, res.x)
+
+
+def first_fallback(qp: QPProblem, accept: Callable[[QPResult], bool] | None = None) -> QPResult | None:
+    """The first answer of the installed :data:`FALLBACK_SOLVERS` that ``accept`` takes (default:
+    :func:`answer_accepted`); a back-end that refuses the problem counts as a failed try. None if none."""
+    accept = accept or (lambda res: answer_accepted(qp, res))
+    for name in fallback_solvers():
+        try:
+            res = solve_qp(qp, name)
+        except Exception:  # noqa: BLE001
+            continue
+        if accept(res):
+            return res
+    return None
 
 
 def solution_from_problem(model: Model, problem: StaticProblem, res: QPResult, x: np.ndarray, elapsed: float,
@@ -249,16 +266,12 @@ def _feasible_at_scale(problem: StaticProblem, scale: float) -> bool:
     qp = problem.qp
     assert problem.b_load is not None and problem.u_load is not None
     scaled = qp.replace(b=qp.b + (scale - 1.0) * problem.b_load, u=qp.u + (scale - 1.0) * problem.u_load)
-    for solver in ("proxqp", *fallback_solvers()):
-        try:
-            opts = dict(PROXQP_DEFAULTS) if solver == "proxqp" else {}
-            res = solve_qp(scaled, solver, **opts)
-        except Exception:  # a back-end that refuses the problem counts as a failed try  # noqa: BLE001
-            continue
-        if res.status == "optimal" and np.all(np.isfinite(res.x)) and \
-                (not scaled.n_eq or np.max(np.abs(scaled.A @ res.x - scaled.b)) <= RESIDUAL_TOL):
+    try:
+        if answer_accepted(scaled, solve_qp(scaled, "proxqp", **PROXQP_DEFAULTS)):
             return True
-    return False
+    except Exception:  # noqa: BLE001 - a refusal counts as a failed try, as in first_fallback
+        pass
+    return first_fallback(scaled) is not None
 
 
 def largest_load_scale(problem: StaticProblem, *, bisection_steps: int = 20) -> float | None:
