@@ -234,7 +234,7 @@ def _loads(args: argparse.Namespace) -> list:
 def _statics_options(args: argparse.Namespace) -> dict[str, Any]:
     out = {"criterion": args.criterion, "gh_stability": "none" if args.no_gh_stability else args.cone,
            "passive": args.passive, "sc_axial": args.sc_axial}
-    for key in ("balance_elbow", "ligaments", "stability", "stability_weight"):
+    for key in ("balance_elbow", "ligaments", "stability", "stability_weight", "formulation", "scapula_joint"):
         if getattr(args, key, None) is not None:
             out[key] = getattr(args, key)
     return out
@@ -298,7 +298,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         if args.from_ is not None or args.to is not None:
             raise OptionError("give either --mot FILE or --from/--to (an elevation sweep), not both")
-        times, postures = read_motion(args.mot, model)
+        times, postures = read_motion(args.mot, model, lowpass_hz=args.lowpass)
         labels = [{"time_s": float(t)} for t in times]
         key, what = "time_s", f"{args.mot}: {len(postures)} frames, {times[0]:g}–{times[-1]:g} s"
     else:
@@ -311,7 +311,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     sto = str(args.out).lower().endswith((".sto", ".mot"))
     n = len(postures)
     with tqdm(total=n + 1, desc="sweep", unit="pose", disable=args.quiet, file=sys.stderr) as bar:
+        if not args.mot and (args.dynamic or args.lowpass is not None):
+            raise OptionError("--dynamic and --lowpass apply to a motion (--mot FILE)")
         result = solve_trajectory(model, postures, _loads(args), labels=labels,
+                                  times=list(times) if args.mot and args.dynamic else None,
                                   progress=lambda k: bar.update(k - bar.n), **_statics_options(args))
         if sto:
             from shoulder_pin.storage import write_storage
@@ -424,11 +427,30 @@ def _check_phi_step(step: float) -> None:
         raise OptionError(f"--phi-step {step:g}: expected a step in (0, 90]° that divides 360° (e.g. 1, 2, 5, 10)")
 
 
+def cmd_compare_formulations(args: argparse.Namespace) -> int:
+    from shoulder_pin.posture.motion import read_motion
+    from shoulder_pin.statics.formulations import compare_formulations
+    from shoulder_pin.statics.loads import HandLoad
+
+    model = _load(args)
+    times, postures = read_motion(args.mot, model, lowpass_hz=args.lowpass)
+    loads = [HandLoad(args.hand_load)] if args.hand_load else []
+    rows = compare_formulations(model, postures, loads, times=list(times) if args.dynamic else None)
+    if args.json:
+        _print_json({"motion": str(args.mot), "frames": len(postures), "hand_load_kg": args.hand_load,
+                     "dynamic": bool(args.dynamic), "lowpass_hz": args.lowpass, "steps": rows})
+        return 0
+    print(f"{args.mot}: {len(postures)} frames, {args.hand_load:g} kg in the hand, "
+          f"{'with' if args.dynamic else 'without'} inertia; each step keeps the ones above")
+    print(f"  {'step':<36} {'solved':>8} {'median r':>9} {'GH [BW]':>8} {'reserve':>8}")
+    for r in rows:
+        med = "-" if r["median_r_vs_rmr"] != r["median_r_vs_rmr"] else f"{r['median_r_vs_rmr']:.2f}"
+        gh = "-" if r["gh_force_bw"] is None else f"{r['gh_force_bw']:.2f}"
+        print(f"  {r['name']:<36} {r['solved']:>4}/{r['frames']:<3} {med:>9} {gh:>8} {r['max_reserve_Nm']:>7.3f}")
+    return 0
+
+
 def cmd_olo(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from shoulder_pin.olo.report import olo_report
-
     _writable(args.out, "--out", folder=True)
     model = _load(args)
     if args.all_muscles:
@@ -439,9 +461,22 @@ def cmd_olo(args: argparse.Namespace) -> int:
             model.muscle_group(name)
     if args.subjects:
         return _olo_population(args, model, muscles)
-    els, postures = _trajectory(model, args)
     masses = _range(args.masses, "--masses")
     _check_phi_step(args.phi_step)
+    from shoulder_pin.olo.engine import Engine
+
+    els, postures = _trajectory(model, args)
+    with Engine(model, scheduler=args.scheduler, workers=args.workers) as engine:
+        return _olo_study(args, model, muscles, masses, engine, els, postures)
+
+
+def _olo_study(args: argparse.Namespace, model: Any, muscles: list[str], masses: Any, engine: Any, els: Any,
+               postures: list[Any]) -> int:
+    """``olo`` on an open study engine: the report and the summary table."""
+    from tqdm import tqdm
+
+    from shoulder_pin.olo.report import olo_report
+
     quiet = args.quiet or args.json
     with tqdm(total=len(postures), desc="olo study", unit="posture", disable=quiet, file=sys.stderr) as bar, \
             tqdm(total=None, desc="olo report", unit="file", disable=quiet, file=sys.stderr, delay=0.01) as files:
@@ -450,12 +485,13 @@ def cmd_olo(args: argparse.Namespace) -> int:
             files.update(done - files.n)
 
         report = olo_report(model, postures, els, muscles, masses, args.out, step_deg=args.phi_step,
-                            resume=args.resume, plane=args.plane, workers=args.workers, scheduler=args.scheduler,
+                            resume=args.resume, plane=args.plane, engine=engine,
                             plots="none" if args.no_plots else "all" if args.all_plots else "auto",
                             progress=lambda k: bar.update(k - bar.n),
                             files_progress=files_progress, gh_stability="none" if args.no_gh_stability else "kian2019")
     if args.json:
-        pngs = sorted(p.name for p in Path(args.out).glob("*.png") if p.stem.split("_", 1)[-1] in muscles)
+        pngs = sorted(p.name for p in Path(args.out).glob("*.png")
+                      if p.stem.split("_", 1)[-1] in muscles or p.name == "olo_overview.png")
         _print_json({"out": str(args.out), "files": ["olo.json", "olo_table.csv"] + pngs,
                      **{k: report[k] for k in ("plane_deg", "masses_kg", "step_deg", "phi_reference", "resumed_postures")},
                      "muscles": {m: [{"elevation_deg": p["elevation_deg"], "olo_deg": p["olo_deg"],
@@ -898,10 +934,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--elbow-flexion", type=_ELBOW, default=0.0, metavar="DEG", help="elbow flexion [deg], in [0, 130]")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
+    def motion_dynamics_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--dynamic", action="store_true",
+                       help="with --mot: add the motion's inertia (velocities and accelerations by central "
+                            "differences of the frames; default: quasi-static)")
+        p.add_argument("--lowpass", type=_positive("Hz", 1e6), default=None, metavar="HZ",
+                       help="with --mot: low-pass the coordinates first (4th-order Butterworth, zero phase; the "
+                            "RMR solver uses 3 Hz)")
+
     def statics_args(p: argparse.ArgumentParser) -> None:
         from shoulder_pin.statics import CRITERIA, SC_AXIAL_MODES
         from shoulder_pin.statics.glenoid import GH_CONES
-        from shoulder_pin.statics.options import STABILITY_MODES
+        from shoulder_pin.statics.options import FORMULATIONS, SCAPULA_JOINTS, STABILITY_MODES
 
         p.add_argument("--hand-load", type=_LOAD, default=0.0, metavar="KG",
                        help=f"mass held in the hand [kg], in [0, {MAX_LOAD_KG:g}]")
@@ -931,6 +975,12 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--stability-weight", type=_STABILITY_WEIGHT, default=None, metavar="W",
                        help="weight of the tangential GH-force penalty, per (force / body weight)^2, in [0, 1e6] "
                             "(default 1)")
+        p.add_argument("--formulation", default=None, choices=FORMULATIONS,
+                       help="shoulder_pin (default: the options above) or rmr: the TU Delft RMR solver's whole "
+                            "formulation (Belli et al. 2023; overrides the options above, see the README)")
+        p.add_argument("--scapula-joint", default=None, choices=SCAPULA_JOINTS,
+                       help="contacts (TS and AI on the thorax, default) or opensim (the ScapulothoracicJoint as a "
+                            "bilateral constraint)")
 
     p = add("solve", cmd_solve, "muscle forces, contact and joint reactions at one pose (one QP)")
     posture_args(p)
@@ -951,8 +1001,18 @@ def _parser() -> argparse.ArgumentParser:
                         "tensions, reactions)")
     p.add_argument("--json", action="store_true", help="a JSON summary on stdout instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    motion_dynamics_args(p)
     posture_args(p, elevation=False)
     statics_args(p)
+
+    p = add("compare-formulations", cmd_compare_formulations,
+            "an OpenSim motion solved with the RMR solver's formulation, then one element at a time toward "
+            "shoulder_pin's: frames solved, GH force, activations' correlation with RMR's")
+    p.add_argument("--mot", required=True, metavar="FILE.mot", help="an OpenSim .mot/.sto coordinate file of the model")
+    p.add_argument("--hand-load", type=_LOAD, default=0.0, metavar="KG",
+                   help=f"mass held in the hand [kg], in [0, {MAX_LOAD_KG:g}]")
+    motion_dynamics_args(p)
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
     p = add("paths", cmd_paths, "muscle lengths, moment arms and touched obstacles at a rhythm posture")
     posture_args(p)

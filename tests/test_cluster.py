@@ -103,7 +103,7 @@ def test_olo_study_on_a_cluster_equals_serial(model, tmp_path):
     # equal up to round-off: a worker thread's ShoulderData has its own history (the path kernel's muscle
     # schedule), which may change the last bit of a sum; worker processes gave the same bytes (README)
     _assert_close(got, ref, 1e-10)
-    assert sorted(p.name for p in (tmp_path / "dask").glob("*.png")) == ["olo_SUPR.png", "polar_SUPR.png"]
+    assert sorted(p.name for p in (tmp_path / "dask").glob("*.png")) == ["olo_SUPR.png", "olo_overview.png", "polar_SUPR.png"]
     assert (tmp_path / "dask" / "olo_SUPR.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -88,6 +88,25 @@ def test_study_resumes_after_interruption(model, tmp_path):
     assert (full / "olo_table.csv").read_text() == (part / "olo_table.csv").read_text()
 
 
+def test_many_muscles_get_the_overview_page_and_their_own_plots_on_request(model, tmp_path):
+    """plots="auto": above AUTO_PLOT_MUSCLES muscles one overview PNG (their mean OLO and max activation as heat
+    maps), the per-muscle PNGs with plots="all", later from the checkpoints (no QP recomputed)."""
+    from PIL import Image
+
+    from shoulder_pin.olo.report import AUTO_PLOT_MUSCLES
+
+    postures = [model.rhythm_posture(e, 0) for e in (30, 60)]
+    muscles = list(model.muscle_names[: AUTO_PLOT_MUSCLES + 1])
+    report = olo_report(model, postures, [30, 60], muscles, [1.0], tmp_path, step_deg=30, plots="auto")
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["olo_overview.png"]
+    assert "skipped" in report["plots"] and "--all-plots" in report["plots"]
+    with Image.open(tmp_path / "olo_overview.png") as png:
+        assert png.size[0] > 800 and png.size[1] > 300
+    again = olo_report(model, postures, [30, 60], muscles, [1.0], tmp_path, step_deg=30, resume=True, plots="all")
+    assert again["resumed_postures"] == 2
+    assert len(list(tmp_path.glob("*.png"))) == 1 + 2 * len(muscles)
+
+
 def test_resume_refuses_another_study(model, tmp_path):
     postures = [model.rhythm_posture(e, 0) for e in (30, 40)]
     run_olo_study(model, postures, [1.0], step_deg=90, out_dir=tmp_path)

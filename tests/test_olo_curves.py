@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from shoulder_pin.errors import ShoulderPinError
 from shoulder_pin.olo.curves import (
     OLOError,
+    circular_mean_and_spread_rows,
     circular_mean_deg,
     circular_moving_average,
     circular_regression,
@@ -170,6 +171,23 @@ def test_circular_mean_and_spread():
     assert circular_spread_deg(a) == pytest.approx(np.std(a), rel=0.02)
     with pytest.raises(OLOError, match="undefined"):
         circular_mean_deg([0.0, 180.0])
+
+
+def test_circular_mean_and_spread_of_rows_equal_the_one_row_functions():
+    """The study's vectorised per-posture mean and spread over loads (NaN = no OLO at that load)."""
+    rng = np.random.default_rng(3)
+    a = rng.uniform(0.0, 360.0, (300, 12))
+    a[rng.random(a.shape) < 0.3] = np.nan
+    a[0] = np.nan  # no OLO at any load
+    a[1] = [0.0, 180.0] + [np.nan] * 10  # the angles cancel: no mean (the one-row function raises)
+    a[2] = [350.0, 10.0] + [np.nan] * 10  # across the seam
+    mean, spread = circular_mean_and_spread_rows(a)
+    assert np.isnan(mean[:2]).all() and np.isnan(spread[:2]).all()
+    assert mean[2] == pytest.approx(0.0, abs=1e-12) and 0.0 <= mean[2] < 360.0
+    for i in range(2, len(a)):
+        row = a[i][np.isfinite(a[i])]
+        assert cdiff(mean[i], circular_mean_deg(row)) < 1e-11
+        assert spread[i] == pytest.approx(circular_spread_deg(row), abs=1e-11)
 
 
 def test_mean_olo_over_loads():

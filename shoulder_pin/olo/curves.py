@@ -27,7 +27,7 @@ import numpy as np
 from shoulder_pin.errors import OLOError
 
 __all__ = [
-    "CircularFit", "OLOError", "OLOResult", "circular_mean_deg", "circular_moving_average",
+    "CircularFit", "OLOError", "OLOResult", "circular_mean_and_spread_rows", "circular_mean_deg", "circular_moving_average",
     "circular_regression", "circular_spread_deg", "mean_olo_deg", "optimal_load_orientation_curve",
     "optimal_load_orientation_many",
 ]
@@ -46,7 +46,7 @@ _SNAP_DEG = 1e-9  # results within this of 360° are reported as 0°
 
 def _wrap360(a):
     """Angle(s) [deg] in [0, 360); values within 1e-9° below 360 become 0."""
-    if np.ndim(a) == 0:
+    if isinstance(a, float) or np.ndim(a) == 0:  # the float test first: the analysis calls this ~10⁵ times
         r = float(a) % 360.0
         return 0.0 if r >= 360.0 - _SNAP_DEG else r
     r = np.mod(a, 360.0)
@@ -326,6 +326,24 @@ def circular_spread_deg(angles_deg, weights=None) -> float:
     the ordinary standard deviation for a tight cluster, 0 for identical angles."""
     _, r = _resultant(angles_deg, weights)
     return math.inf if r <= 0.0 else math.degrees(math.sqrt(max(0.0, -2.0 * math.log(r))))
+
+
+def circular_mean_and_spread_rows(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`circular_mean_deg` and :func:`circular_spread_deg` of every row of ``angles_deg`` (n, k) [deg],
+    NaN entries skipped (a row with none, or whose angles cancel, gives NaN for both); one numpy pass for the
+    rows of a study (its postures × loads)."""
+    a = np.deg2rad(np.asarray(angles_deg, dtype=float))
+    ok = np.isfinite(a)
+    n = ok.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = np.where(ok, np.cos(np.where(ok, a, 0.0)), 0.0).sum(axis=1) / n
+        s = np.where(ok, np.sin(np.where(ok, a, 0.0)), 0.0).sum(axis=1) / n
+        r = np.minimum(1.0, np.hypot(c, s))
+        defined = (n > 0) & (r >= 1e-12)
+        mean = np.where(defined, _wrap360(np.degrees(np.arctan2(s, c))), np.nan)
+        spread = np.where(defined, np.degrees(np.sqrt(np.maximum(0.0, -2.0 * np.log(np.where(defined, r, 1.0))))),
+                          np.nan)
+    return mean, spread
 
 
 def mean_olo_deg(results) -> float | None:

@@ -155,6 +155,10 @@ class Engine:
 
     def __enter__(self) -> Engine:
         t0 = time.perf_counter()
+        if self.kind == "dask":
+            # registered before a LocalCluster forks its workers: a forked worker inherits the built model
+            # (copy-on-write) and finds it under its hash instead of rebuilding it from the bytes (~1.5 s)
+            model_spec(self.model)
         if self.kind == "dask" and self.client is None:
             from distributed import Client, LocalCluster
 
@@ -258,6 +262,15 @@ class Engine:
                 yield dfutures[fut.key][0], value
         finally:
             self.client.cancel([f for _c, f in dfutures.values()])
+
+    def preload(self, fn: Callable[[], Any]) -> None:
+        """Run ``fn()`` once on every Dask worker when it has nothing else queued (lowest priority: e.g. an
+        import that later tasks need, done while the other workers finish the last chunks); nothing for the
+        process pool or serially. Not waited for."""
+        if self.kind == "dask" and self.client is not None:
+            for addr in self.client.scheduler_info(n_workers=-1)["workers"]:  # one task pinned to each worker
+                self._warm.append(self.client.submit(fn, workers=[addr], pure=False, priority=-1000,
+                                                     key=f"preload-{getattr(fn, '__name__', 'fn')}-{addr}-{id(self)}"))
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         """A plain task (no model) on a Dask worker or the pool; a finished stand-in when serial."""

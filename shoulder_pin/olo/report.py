@@ -45,12 +45,6 @@ def _json(obj: Any) -> str:
     return json.dumps(to_jsonable(obj), indent=1, allow_nan=False)
 
 
-def _json_compact(obj: Any) -> str:
-    """One line, ``", "`` and ``": "`` separators: Python's C encoder (``indent`` falls back to the pure-Python
-    one, ~5 s for the paper study's report)."""
-    return json.dumps(to_jsonable(obj), separators=(", ", ": "), allow_nan=False) + "\n"
-
-
 #: ``plots="auto"`` renders each muscle's two PNGs when at most this many muscles are asked for
 AUTO_PLOT_MUSCLES = 8
 
@@ -70,6 +64,25 @@ def _render_muscle_plots(job: dict[str, Any]) -> dict[str, bytes]:
         plot_polar_activation(b, job["phi"], job["curves"], job["olos"], job["title"])
         out[f"olo_{muscle}.png"], out[f"polar_{muscle}.png"] = a.read_bytes(), b.read_bytes()
     return out
+
+
+def _import_plotting() -> None:
+    """Import matplotlib (Agg) in a worker ahead of its plot tasks."""
+    from shoulder_pin.plots import _pyplot
+
+    _pyplot()
+
+
+def _render_overview(job: dict[str, Any]) -> dict[str, bytes]:
+    """A plot task: the study's overview PNG (every muscle on one page), returned as bytes (see above)."""
+    import tempfile
+
+    from shoulder_pin.plots import plot_olo_overview
+
+    with tempfile.TemporaryDirectory(prefix="shoulder_pin_plots_") as tmp:
+        path = Path(tmp) / "overview.png"
+        plot_olo_overview(path, job["x"], job["mean"], job["max_activation"], job["title"])
+        return {"olo_overview.png": path.read_bytes()}
 
 
 def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[float] | np.ndarray, muscles: Sequence[str],
@@ -98,7 +111,13 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
     per_muscle = {name: np.empty((len(postures), n_masses), dtype=object) for name in muscles}
     phi = orientations(step_deg, options.get("phi_deg"))
 
+    want_plots = plots not in (False, "none")
+    preloaded: list[bool] = []
+
     def analyse(i: int, acts: np.ndarray) -> None:  # one posture's OLOs, while the workers compute the others
+        if want_plots and not preloaded:  # every chunk is queued by now: matplotlib loads as a worker runs dry
+            preloaded.append(True)
+            engine.preload(_import_plotting)
         curves = np.stack([group_activation(model, acts, name) for name in muscles])  # (muscles, masses, φ)
         res = curve_olo_many(phi, curves)
         for k, name in enumerate(muscles):
@@ -117,10 +136,12 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
         raise OptionError(f"plots: True/'all', False/'none' or 'auto' (≤ {AUTO_PLOT_MUSCLES} muscles), got {plots!r}")
     skipped = plots == "auto" and len(muscles) > AUTO_PLOT_MUSCLES
     plots = plots in (True, "all") or (plots == "auto" and not skipped)
-    report["plots"] = ("two PNGs per muscle" if plots else
-                       f"skipped for {len(muscles)} muscles (more than {AUTO_PLOT_MUSCLES}): --all-plots renders them, "
-                       "also later with --resume (no QP is recomputed)" if skipped else "off")
-    n_files = 2 + (2 * len(muscles) if plots else 0)
+    report["plots"] = ("olo_overview.png and two PNGs per muscle" if plots else
+                       f"olo_overview.png; the two PNGs per muscle are skipped for {len(muscles)} muscles (more than "
+                       f"{AUTO_PLOT_MUSCLES}): --all-plots renders them, also later with --resume (no QP is recomputed)"
+                       if skipped else "off")
+    overview = plots or skipped  # the one-page overview of every muscle: whenever plots are not off
+    n_files = 2 + int(overview) + (2 * len(muscles) if plots else 0)
     written = 0
     rows = []
     plot_tasks = []
@@ -158,12 +179,23 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
                    "title": f"{muscle_label(model, muscle)}, {study.masses[j_mid]:g} kg at the elbow",
                    "label": muscle_label(model, muscle)}
             plot_tasks.append(engine.submit(_render_muscle_plots, job))
+    if overview:
+        plot_tasks.insert(0, engine.submit(_render_overview, {
+            "x": x, "title": f"OLO of {len(muscles)} muscles, plane {plane:g}°, "
+                             f"{study.masses[0]:g}–{study.masses[-1]:g} kg at the elbow",
+            "mean": {m: np.array([p["olo_deg"] for p in report["muscles"][m]["postures"]], dtype=float)
+                     for m in muscles},
+            "max_activation": {m: np.array([p["max_activation"] for p in report["muscles"][m]["postures"]])
+                               for m in muscles}}))
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["muscle", "elevation_deg", "mass_kg", "olo_deg", "max_activation", "valid", "n_regions"])
     writer.writerows(rows)
     write_text_atomic(out / "olo_table.csv", buf.getvalue())
-    text = _json_compact(report)
+    # one line by Python's C encoder (``indent`` falls back to the pure-Python one, ~5 s for the paper study);
+    # what olo.json holds is what is returned (no re-parse of the file)
+    plain = to_jsonable(report)
+    text = json.dumps(plain, separators=(", ", ": "), allow_nan=False) + "\n"
     write_text_atomic(out / "olo.json", text)
     written += 2
     if files_progress is not None:
@@ -175,7 +207,7 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
             written += 1
             if files_progress is not None:
                 files_progress(written, n_files)
-    return json.loads(text)
+    return plain
 
 
 def _steps(step: Callable[[str], None], what: str) -> Callable[[int], None]:

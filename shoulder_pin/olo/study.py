@@ -267,7 +267,7 @@ def _sweeps(model: Model, posture: Posture, phi: np.ndarray, activations: np.nda
     """Sweeps of one posture rebuilt from stored arrays (a checkpoint or a worker's result)."""
     elbow, u, e_ref = load_frame(model, posture)
     dirs = load_directions(u, e_ref, phi)
-    return tuple(OrientationSweep(phi, activations[j], tuple(str(x) for x in status[j]), float(m), dirs, elbow, u,
+    return tuple(OrientationSweep(phi, activations[j], tuple(map(str, np.asarray(status[j]).tolist())), float(m), dirs, elbow, u,
                                   e_ref, float("nan"), model.muscle_names) for j, m in enumerate(masses))
 
 

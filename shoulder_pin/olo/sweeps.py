@@ -26,9 +26,8 @@ from shoulder_pin.model.frozen import BODIES, Model
 from shoulder_pin.muscles.hill import hill_parameters
 from shoulder_pin.olo.curves import (
     OLOResult,
-    circular_mean_deg,
+    circular_mean_and_spread_rows,
     circular_regression,
-    circular_spread_deg,
     optimal_load_orientation_curve,
     optimal_load_orientation_many,
 )
@@ -365,23 +364,23 @@ def olo_cluster(model: Model, trajectory: Sequence[Posture], muscle: str, masses
     """
     model.muscle_group(muscle)  # validates the name
     x_arr = np.arange(len(trajectory), dtype=float) if x is None else np.asarray(x, dtype=float)
-    per = np.full((len(trajectory), len(masses)), np.nan)
-    several = np.zeros(len(trajectory), bool)
-    origins, dirs = np.zeros((len(trajectory), 3)), np.full((len(trajectory), 3), np.nan)
-    means, spreads = np.full(len(trajectory), np.nan), np.full(len(trajectory), np.nan)
+    n_post, n_mass = len(trajectory), len(masses)
+    per = np.full((n_post, n_mass), np.nan)
+    several = np.zeros(n_post, bool)
+    origins, dirs = np.zeros((n_post, 3)), np.full((n_post, 3), np.nan)
+    all_sweeps = []
     for i, posture in enumerate(trajectory):
         pose_sweeps = sweeps[i] if sweeps is not None else sweep_many(model, posture, masses, step_deg=step_deg, **options)
+        all_sweeps.append(pose_sweeps)
         for j, sw in enumerate(pose_sweeps):
             res = results[i, j] if results is not None else optimal_load_orientation(sw, muscle, model)
             if res.valid and res.olo_deg is not None:
                 per[i, j] = res.olo_deg
             several[i] |= res.several_regions
         origins[i] = pose_sweeps[0].elbow_point
-        ok = np.isfinite(per[i])
-        if ok.any():
-            means[i] = circular_mean_deg(per[i, ok])
-            spreads[i] = circular_spread_deg(per[i, ok])
-            dirs[i] = _direction_at(pose_sweeps[0], means[i])
+    means, spreads = circular_mean_and_spread_rows(per)
+    for k in np.flatnonzero(np.isfinite(means)).tolist():
+        dirs[k] = _direction_at(all_sweeps[k][0], float(means[k]))
     ok = np.isfinite(means)
     fitted = np.full(len(trajectory), np.nan)
     if ok.sum() >= 2:

@@ -34,7 +34,7 @@ from shoulder_pin.model.frozen import Model
 from shoulder_pin.posture.opensim_joints import PASS_THROUGH, JointMap, load_joint_map
 from shoulder_pin.posture.pose import Posture, gravity_direction, posture_from_rotations
 
-__all__ = ["AC_GAP_WARN_M", "MotionTable", "motion_postures", "read_motion", "read_storage_table"]
+__all__ = ["AC_GAP_WARN_M", "MotionTable", "lowpass_table", "motion_postures", "read_motion", "read_storage_table"]
 
 #: a frame whose OpenSim scapula lies farther than this from the clavicle's AC point gets a warning [m]
 AC_GAP_WARN_M = 5e-4
@@ -193,7 +193,7 @@ def motion_postures(model: Model, table: MotionTable, where: str = "motion") -> 
     return postures
 
 
-def read_motion(path: str | Path, model: Any = None) -> tuple[np.ndarray, list[Posture]]:
+def read_motion(path: str | Path, model: Any = None, *, lowpass_hz: float | None = None) -> tuple[np.ndarray, list[Posture]]:
     """Read an OpenSim ``.mot``/``.sto`` coordinate file as ``(times [s], postures)``.
 
     Args:
@@ -201,6 +201,9 @@ def read_motion(path: str | Path, model: Any = None) -> tuple[np.ndarray, list[P
         model: the shoulder_pin model of the ``.osim`` the motion was made for: a model object, a model folder
             or ``shoulder.urdf`` path, or None for the packaged model. Its ``opensim_joints.json`` (written by
             ``shoulder-pin import-osim``) describes the OpenSim joints.
+        lowpass_hz: low-pass every column before the postures are made: a 4th-order Butterworth filter run
+            forward and backward (zero phase), as the RMR solver does with 3 Hz before it differentiates the
+            coordinates for accelerations; the samples must then be evenly spaced (within 1 %) and at least 13.
 
     Returns:
         ``times`` (n,) [s] and one :class:`Posture` per frame, with ``gravity`` from the thorax's rotation.
@@ -216,4 +219,33 @@ def read_motion(path: str | Path, model: Any = None) -> tuple[np.ndarray, list[P
         p = Path(model)
         model = Model(p / "shoulder.urdf" if p.is_dir() else p)
     table = read_storage_table(path)
+    if lowpass_hz is not None:
+        table = lowpass_table(table, lowpass_hz, str(path))
     return table.times.copy(), motion_postures(model, table, str(path))
+
+
+def lowpass_table(table: MotionTable, cutoff_hz: float, where: str = "motion") -> MotionTable:
+    """``table`` with every column low-passed at ``cutoff_hz`` [Hz] (4th-order Butterworth, zero phase).
+
+    Raises:
+        MotionFileError: the cutoff is not a positive number below the Nyquist frequency, the samples are not
+            evenly spaced (within 1 %), or there are fewer than 13 of them (the filter's padding).
+    """
+    from scipy.signal import butter, filtfilt
+
+    dt = np.diff(table.times)
+    if isinstance(cutoff_hz, bool) or not isinstance(cutoff_hz, (int, float)) or not math.isfinite(cutoff_hz) \
+            or cutoff_hz <= 0:
+        raise MotionFileError(f"{where}: lowpass_hz must be a positive number of Hz, got {cutoff_hz!r}")
+    if len(table.times) < 13:
+        raise MotionFileError(f"{where}: low-pass filtering needs at least 13 frames, the motion has {len(table.times)}")
+    if np.max(dt) > 1.01 * np.min(dt):
+        raise MotionFileError(f"{where}: low-pass filtering needs evenly spaced frames; the time steps range from "
+                              f"{np.min(dt):.6g} to {np.max(dt):.6g} s")
+    nyquist = 0.5 / float(np.mean(dt))
+    if cutoff_hz >= nyquist:
+        raise MotionFileError(f"{where}: lowpass_hz = {cutoff_hz:g} Hz must be below the Nyquist frequency "
+                              f"{nyquist:.4g} Hz of the samples")
+    b, a = butter(4, cutoff_hz / nyquist)
+    values = filtfilt(b, a, table.values, axis=0)
+    return MotionTable(list(table.labels), table.times.copy(), values, dict(table.header))

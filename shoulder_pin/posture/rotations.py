@@ -8,6 +8,7 @@ scipy and ROS unless ``scalar_first=True``.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -74,7 +75,40 @@ def matrix_from_euler(sequence: str, angles: object, *, degrees: bool = False) -
     a = real_array(angles, f"Euler angles for {sequence}", "3 finite numbers")
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise PostureError(f"Euler angles for {sequence}: expected 3 finite numbers, got {angles!r}")
-    return Rotation.from_euler(sequence.upper(), a, degrees=degrees).as_matrix()
+    seq = sequence.upper()
+    if len(seq) != 3 or any(c not in "XYZ" for c in seq):
+        raise PostureError(f"Euler sequence {sequence!r}: expected three of X, Y, Z (e.g. 'YXZ', 'YXY')")
+    if degrees:
+        a = np.deg2rad(a)
+    # scipy's own arithmetic (elementary quaternions composed intrinsically, then its quaternion → matrix
+    # formula) in plain floats: the same bits as Rotation.from_euler(seq, a).as_matrix() (tested), ~10× faster
+    q = _elementary_quaternion(seq[0], float(a[0]))
+    q = _compose(q, _elementary_quaternion(seq[1], float(a[1])))
+    x, y, z, w = _compose(q, _elementary_quaternion(seq[2], float(a[2])))
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.array([[x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)],
+                     [2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)],
+                     [2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2]])
+
+
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _elementary_quaternion(axis: str, angle: float) -> list[float]:
+    """(x, y, z, w) of a rotation by ``angle`` [rad] about the coordinate ``axis``."""
+    q = [0.0, 0.0, 0.0, math.cos(angle / 2)]
+    q[_AXIS[axis]] = math.sin(angle / 2)
+    return q
+
+
+def _compose(p: list[float], q: list[float]) -> list[float]:
+    """Quaternion product p·q, (x, y, z, w), in scipy's order of operations."""
+    c0 = p[1] * q[2] - p[2] * q[1]
+    c1 = p[2] * q[0] - p[0] * q[2]
+    c2 = p[0] * q[1] - p[1] * q[0]
+    return [p[3] * q[0] + q[3] * p[0] + c0, p[3] * q[1] + q[3] * p[1] + c1, p[3] * q[2] + q[3] * p[2] + c2,
+            p[3] * q[3] - p[0] * q[0] - p[1] * q[1] - p[2] * q[2]]
 
 
 def euler_from_matrix(sequence: str, R: np.ndarray, *, degrees: bool = False) -> np.ndarray:

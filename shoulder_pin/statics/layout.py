@@ -39,6 +39,7 @@ from shoulder_pin.posture.rhythm import contact_ellipsoid_scales
 from shoulder_pin.solvers import QPProblem
 from shoulder_pin.statics.glenoid import glenoid_axes, glenoid_cone
 from shoulder_pin.statics.loads import Load, applied_forces
+from shoulder_pin.statics.opensim_constraints import JointConstraintWrenches, opensim_constraint_wrenches
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,
     ELBOW_STOP_TOL,
@@ -54,6 +55,7 @@ from shoulder_pin.statics.reference import ELBOW_Q, build_problem_reference
 
 __all__ = ["PoseQP", "RealtimeProblem"]
 
+_CLAVICLE = BODIES.index("clavicle")
 _SCAPULA = BODIES.index("scapula")
 _HUMERUS = BODIES.index("humerus")
 
@@ -153,6 +155,12 @@ class PoseQP:
         self._stop = sl["elbow_stop"].start if "elbow_stop" in sl else -1
         self._stop_limit = float(model.coordinates["elbow_flexion"]["range"][0]) + ELBOW_STOP_TOL
         self.penalty_on = options.penalty_on
+        # OpenSim's joints as constraints (formulation="rmr"): the ST wrench columns, the SC blocked couple
+        self._st_opensim = options.scapula_joint == "opensim"
+        self._sc_opensim = options.sc_axial == "opensim"
+        self.joint_wrenches: JointConstraintWrenches | None = None
+        self._joint_guess: tuple[np.ndarray, np.ndarray] | None = None
+        self._st_col = np.zeros(model.nv)
         self._pen_k = 2.0 * options.stability_weight / self.body_weight**2 if self.penalty_on else 0.0
         self._tangent_local = np.ascontiguousarray(glenoid_axes()[:, 1:3])
         self._Tt, self._TG, self._TF = np.zeros((3, 2)), np.zeros((2, self.n)), np.zeros(2)
@@ -272,6 +280,8 @@ class PoseQP:
                 if body >= _HUMERUS:
                     self.gh_load += force
         contact_columns(self.contact_points, self._contact_surface, self._frames, self._contact_out)
+        if self._st_opensim or self._sc_opensim:
+            self._opensim_joint_columns()
         # RNEA's force through the GH joint, from its joint frame (data.f) to the thorax frame
         np.matmul(self.joint_R[BALL_JOINTS.index("gh")], data.f[self._gh_joint].linear, out=self.gh_rnea)
         if self._ligaments:
@@ -287,6 +297,25 @@ class PoseQP:
             np.copyto(self.g, self._g_layout)
         elif self.penalty_on:
             self._tangential_penalty()
+
+    def _opensim_joint_columns(self) -> None:
+        """The columns of OpenSim's ST joint wrenches (slice "st") and SC blocked couple (slice "lig"), the
+        contacts switched off (see :mod:`shoulder_pin.statics.opensim_constraints`); the fit starts from the
+        previous pose's coordinates."""
+        w = opensim_constraint_wrenches(self.model, self.R[0:3], self.t[0:3], self._joint_guess)
+        self.joint_wrenches, self._joint_guess = w, (w.st_coordinates, w.sc_coordinates)
+        col, frames, zero3 = self._st_col, (self.joint_R, self.joint_c, self.joint_child, self.forearm_axes), self._zero3
+        if self._st_opensim:
+            self.allowed[:] = False
+            st = self.slices["st"]
+            for k in range(2):
+                col[:] = 0.0
+                add_generalized_force(*frames, _SCAPULA, w.point, w.st_force[k], w.st_couple[k], col)
+                self.A_full[:, st.start + k] = col * CONTACT_UNIT
+        if self._sc_opensim:
+            col[:] = 0.0
+            add_generalized_force(*frames, _CLAVICLE, w.point, zero3, w.sc_couple, col)
+            self.A_full[:, self.slices["lig"].start] = col
 
     def _ligament_columns(self) -> None:
         """Ligament columns of A_full and of the GH reaction, their subtree forces and their bounds (taut or not)."""
@@ -351,6 +380,8 @@ class PoseQP:
             F0 = sub @ ws.f_pas - self.joint_R[J] @ f[self._reaction_joint_ids[J]].linear + load_force[J]
             if self._joint_child_body[J] <= _SCAPULA:
                 G[:, sl["c"]] = self.dirs.T * CONTACT_UNIT
+                if self._st_opensim and self.joint_wrenches is not None:
+                    G[:, sl["st"]] = self.joint_wrenches.st_force.T * CONTACT_UNIT
             if self._ligaments:
                 G[:, self._lig_slice] = self._lig_sub[J] * CONTACT_UNIT
             reactions[joint] = (F0, G)
@@ -379,7 +410,7 @@ class PoseQP:
         return StaticProblem(self.options, qp, self.row_names, m, dict(sl), *own, self.template.sc_axis, reactions,
                              bone_rotations,
                              R[_SCAPULA] @ self._glenoid_axis_local, self.body_weight, lp_cost, lp_ub,
-                             b_load, u_load, self.S, cone_rows)
+                             b_load, u_load, self.S, cone_rows, self.joint_wrenches)
 
 
 #: the name the real-time solver and earlier releases use

@@ -19,12 +19,28 @@ from shoulder_pin.muscles.hill import PASSIVE_MODES
 from shoulder_pin.paths.assemble import PATH_MODES
 from shoulder_pin.statics.glenoid import GH_CONES
 
-__all__ = ["CONTACT_UNIT", "CRITERIA", "ELBOW_STOP_TOL", "LP_CRITERIA", "MPA", "PROXQP_DEFAULTS", "REACTION_JOINTS",
-           "REG_A", "REG_C", "SC_AXIAL_MODES", "STABILITY_MODES", "StaticsOptions", "muscle_weights"]
+__all__ = ["CONTACT_UNIT", "CRITERIA", "ELBOW_STOP_TOL", "FORMULATIONS", "LP_CRITERIA", "MPA", "PROXQP_DEFAULTS",
+           "REACTION_JOINTS", "REG_A", "REG_C", "RMR_OPTIONS", "SCAPULA_JOINTS", "SC_AXIAL_MODES", "STABILITY_MODES",
+           "StaticsOptions", "muscle_weights"]
 
 CRITERIA = ("stress2", "volume_stress2", "activation2", "stress1", "minmax")
 LP_CRITERIA = ("stress1", "minmax")
-SC_AXIAL_MODES = ("free", "balanced", "ligament")
+SC_AXIAL_MODES = ("free", "balanced", "ligament", "opensim")
+#: how the scapula bears on the thorax: shoulder_pin's TS and AI contacts (unilateral, on their ellipsoids) or
+#: OpenSim's ScapulothoracicJoint as a bilateral constraint (:mod:`shoulder_pin.statics.opensim_constraints`)
+SCAPULA_JOINTS = ("contacts", "opensim")
+#: the formulations: shoulder_pin's own (every option as given) and the TU Delft RMR solver's (Belli et al. 2023)
+FORMULATIONS = ("shoulder_pin", "rmr")
+#: what ``formulation="rmr"`` sets (the RMR solver, Belli et al. 2023, PLOS One 18:e0295003, and its code): Σ a²
+#: with unit weights; the GH force in the circular cone of its glenoid markers; reserve actuators on the nine
+#: shoulder coordinates at weight 10 per (N·m)² (its optimal force 1 N·m, weight 10); the elbow and forearm
+#: left to free reserves (weight 0 in its cost: rows not balanced); muscle passive force with a rigid tendon
+#: (its Millard muscles with tendon compliance ignored); OpenSim's SC joint (a blocked third rotation) and
+#: ScapulothoracicJoint (a bilateral constraint) instead of the TS/AI contacts; no ligaments, no penalty
+RMR_OPTIONS: dict[str, Any] = {"criterion": "activation2", "weights": None, "gh_stability": "rmr", "stability": "cone",
+                               "reserves": True, "reserve_weight": 10.0, "balance_elbow": False, "elbow_stop": False,
+                               "ligaments": False, "passive": "rigid", "sc_axial": "opensim",
+                               "scapula_joint": "opensim"}
 #: GH stability: the glenoid cone (hard rows), a quadratic penalty on the GH force's component tangential
 #: to the glenoid (a continuous term, Hasan et al. 2025), both, or neither
 STABILITY_MODES = ("cone", "penalty", "cone+penalty", "none")
@@ -60,8 +76,17 @@ class StaticsOptions:
     passive: str = "off"  # see shoulder_pin.muscles.hill: the source's passive parameters overload the adducted arm
     contact_tolerance: float = 0.025  # a landmark farther than this from its ellipsoid cannot push [m] (README)
     path_mode: str = "opensim"  # shoulder_pin.paths.assemble.PATH_MODES
+    scapula_joint: str = "contacts"  # SCAPULA_JOINTS
+    formulation: str = "shoulder_pin"  # FORMULATIONS; "rmr" sets every option of RMR_OPTIONS (over any given)
 
     def __post_init__(self) -> None:
+        if self.formulation not in FORMULATIONS:
+            raise UnknownNameError("formulation", self.formulation, FORMULATIONS)
+        if self.formulation == "rmr":  # the peer's formulation as a whole (its elements are options of their own)
+            for name, value in RMR_OPTIONS.items():
+                object.__setattr__(self, name, value)
+        if self.scapula_joint not in SCAPULA_JOINTS:
+            raise UnknownNameError("scapula joint", self.scapula_joint, SCAPULA_JOINTS)
         if isinstance(self.gh_stability, bool):  # True = the default cone, False = none
             object.__setattr__(self, "gh_stability", "kian2019" if self.gh_stability else "none")
         if self.criterion not in CRITERIA:

@@ -8,6 +8,7 @@ which the tests hold the fill to). Frames: the thorax frame unless a field says 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -41,3 +42,6 @@ class StaticProblem:
     u_load: np.ndarray | None = None  # part of qp.u due to the external loads
     row_selection: np.ndarray | None = None  # S: kept rows = S @ (11 generalized-force rows)
     cone_rows: np.ndarray | None = None  # K (N, 3): K @ F_GH ≤ 0 [thorax frame], None without a cone
+    # OpenSim's ST and SC joint constraints at this pose (a JointConstraintWrenches), with
+    # scapula_joint="opensim" or sc_axial="opensim" (formulation="rmr"); None otherwise
+    joint_wrenches: Any = None

@@ -24,6 +24,7 @@ from shoulder_pin.posture.rhythm import contact_ellipsoid_scales
 from shoulder_pin.solvers import QPProblem
 from shoulder_pin.statics.glenoid import glenoid_axes, glenoid_cone
 from shoulder_pin.statics.loads import Load, applied_forces, generalized_force, gravity_vector
+from shoulder_pin.statics.opensim_constraints import JointConstraintWrenches, opensim_constraint_wrenches
 from shoulder_pin.statics.options import (
     CONTACT_UNIT,
     ELBOW_STOP_TOL,
@@ -41,7 +42,7 @@ from shoulder_pin.statics.problem import StaticProblem
 ELBOW_Q = 12
 
 __all__ = ["ELBOW_Q", "build_problem_reference", "ligament_geometry", "ligament_taut", "muscle_subtree_forces",
-           "tangential_penalty"]
+           "st_joint_columns", "tangential_penalty"]
 
 
 def _contact_columns(model: Model, data: pin.Data, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,13 +131,20 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
     for body, point, force, couple in forces:
         tau_ext += generalized_force(model, pdata, body, point, force, couple)
     contact_cols, contact_dirs, allowed = _contact_columns(model, pdata, o.contact_tolerance)
+    wrenches = None
+    if o.scapula_joint == "opensim" or o.sc_axial == "opensim":
+        bodies = [pdata.oMf[model.frame_ids[b]] for b in BODIES[:3]]
+        wrenches = opensim_constraint_wrenches(model, np.array([X.rotation for X in bodies]),
+                                               np.array([X.translation for X in bodies]))
+    if o.scapula_joint == "opensim":
+        allowed = np.zeros(2, bool)  # the scapula bears on the thorax through OpenSim's joint instead
     ligaments = model.ligaments if o.ligaments else ()
     lig_cols, lig_sub, lig_lengths = ligament_geometry(model, pdata, ligaments)
 
     # variable layout
     slices = {"a": slice(0, m), "c": slice(m, m + 2)}
     n = m + 2
-    if o.sc_axial == "ligament":
+    if o.sc_axial in ("ligament", "opensim"):
         slices["lig"] = slice(n, n + 1)
         n += 1
     if o.reserves:
@@ -148,12 +156,18 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
     if o.balance_elbow and o.elbow_stop:
         slices["elbow_stop"] = slice(n, n + 1)
         n += 1
+    if o.scapula_joint == "opensim":
+        slices["st"] = slice(n, n + 2)
+        n += 2
     A_full = np.zeros((model.nv, n))
     A_full[:, slices["a"]] = R * f_act
     A_full[:, slices["c"]] = contact_cols * CONTACT_UNIT
     sc_axis = model.joints["ac"].centre_in_parent - model.joints["sc"].centre_in_child
     sc_axis = sc_axis / np.linalg.norm(sc_axis)
-    if "lig" in slices:
+    if o.sc_axial == "opensim" and wrenches is not None:  # a free couple about the SC joint's blocked axis
+        A_full[:, slices["lig"]] = generalized_force(model, pdata, BODIES.index("clavicle"), np.zeros(3), np.zeros(3),
+                                                     wrenches.sc_couple)[:, None]
+    elif "lig" in slices:
         A_full[0:3, slices["lig"]] = sc_axis[:, None]
     if "r" in slices:
         A_full[0:9, slices["r"]] = np.eye(9)
@@ -161,6 +175,8 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
         A_full[:, slices["ligaments"]] = lig_cols * CONTACT_UNIT
     if "elbow_stop" in slices:
         A_full[9, slices["elbow_stop"]] = 1.0  # the bony stop's flexing moment at full extension [N·m]
+    if "st" in slices and wrenches is not None:
+        A_full[:, slices["st"]] = st_joint_columns(model, pdata, wrenches) * CONTACT_UNIT
     b_full = tau_req - R @ f_pas - tau_ext
 
     # kept rows
@@ -193,6 +209,8 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
         # (the RNEA term is Σ m (g − a_com) of the subtree)
         if child <= BODIES.index("scapula"):
             G[:, slices["c"]] = contact_dirs.T * CONTACT_UNIT
+            if "st" in slices and wrenches is not None:
+                G[:, slices["st"]] = wrenches.st_force.T * CONTACT_UNIT
         if "ligaments" in slices:
             G[:, slices["ligaments"]] = lig_sub[list(REACTION_JOINTS).index(joint)] * CONTACT_UNIT
         reactions[joint] = (F0, G)
@@ -204,7 +222,7 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
     lb[slices["a"]], ub[slices["a"]] = 0.0, 1.0
     lb[slices["c"]] = 0.0
     ub[slices["c"]] = np.where(allowed, np.inf, 0.0)
-    if "lig" in slices:
+    if o.sc_axial == "ligament":
         lb[slices["lig"]], ub[slices["lig"]] = -o.sc_ligament_limit, o.sc_ligament_limit
     if "ligaments" in slices:
         lb[slices["ligaments"]] = 0.0
@@ -244,7 +262,7 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
         H[ir, ir] = 2 * o.reserve_weight
     if "lig" in slices:
         H[slices["lig"], slices["lig"]] = 2 * REG_C
-    for name in ("ligaments", "elbow_stop"):
+    for name in ("ligaments", "elbow_stop", "st"):
         if name in slices:
             i = np.arange(slices[name].start, slices[name].stop)
             H[i, i] = 2 * REG_C
@@ -265,7 +283,15 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
     qp = QPProblem.build(H, gvec, A=A_eq, b=b_eq, C=C, l=lo, u=u, lb=lb, ub=ub)
     return StaticProblem(o, qp, tuple(names), m, slices, f_act, f_pas, A_full, b_full, sc_axis, reactions, rot,
                          glen_axis, body_weight, lp_cost, lp_ub, b_load, u_load, S,
-                         None if cone is None else cone.rows)
+                         None if cone is None else cone.rows, wrenches)
+
+
+def st_joint_columns(model: Model, data: pin.Data, wrenches: JointConstraintWrenches) -> np.ndarray:
+    """Generalized forces (11, 2) of the two unit constraint wrenches of OpenSim's scapulothoracic joint
+    (:mod:`shoulder_pin.statics.opensim_constraints`) on the scapula."""
+    scapula = BODIES.index("scapula")
+    return np.column_stack([generalized_force(model, data, scapula, wrenches.point, wrenches.st_force[k],
+                                              wrenches.st_couple[k]) for k in range(2)])
 
 
 def muscle_subtree_forces(paths: MusclePaths, m: int) -> dict[str, np.ndarray]:

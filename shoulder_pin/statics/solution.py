@@ -57,6 +57,10 @@ class StaticSolution:
     message: str = ""
     ligament_forces: dict[str, float] = field(default_factory=dict)  # ligament name → tension [N] (options.ligaments)
     qp_method: str = ""  # how the QP was solved: "active_set", "proxsuite", "proxsuite_cold", a qpsolvers name, "highs" (LP)
+    # with scapula_joint="opensim" (formulation="rmr"): the load OpenSim's ScapulothoracicJoint carries — the
+    # force [N] and couple [N·m] of the thorax on the scapula at its origin ``point_m`` (thorax frame), the
+    # fitted ST coordinates [rad] and the fit's residual (rotation [rad], origin [m]); empty otherwise
+    scapulothoracic_joint: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -91,6 +95,8 @@ class StaticSolution:
             "message": self.message,
             "qp_method": self.qp_method,
             "ligament_forces_N": dict(self.ligament_forces),
+            "scapulothoracic_joint": {k: (list(map(float, v)) if isinstance(v, (tuple, list, np.ndarray)) else v)
+                                      for k, v in self.scapulothoracic_joint.items()},
         }
 
 
@@ -225,9 +231,15 @@ def solution_from_problem(model: Model, problem: StaticProblem, res: QPResult, x
     if "ligaments" in sl:
         tension = np.maximum(x[sl["ligaments"]], 0.0) * CONTACT_UNIT
         ligament_forces = {lig.name: float(t) for lig, t in zip(model.ligaments, tension)}
+    st_joint: dict[str, Any] = {}
+    w = problem.joint_wrenches
+    if "st" in sl and w is not None:
+        lam = x[sl["st"]] * CONTACT_UNIT
+        st_joint = {"force_N": lam @ w.st_force, "moment_Nm": lam @ w.st_couple, "point_m": w.point.copy(),
+                    "coordinates_rad": w.st_coordinates.copy(), "fit_residual": tuple(w.fit_residual)}
     return StaticSolution(status, a, forces, c, reactions, mag / problem.body_weight, angle, residual, sc_axial,
                           reserves, objective, elapsed, int(res.iterations), model.muscle_names,
-                          infeasible_axes, max_scale, message, ligament_forces, method or res.solver)
+                          infeasible_axes, max_scale, message, ligament_forces, method or res.solver, st_joint)
 
 
 #: a slack above this (N·m for joint rows, N for cone rows) names its row as one that cannot be met

@@ -1,0 +1,99 @@
+"""The RMR formulation against shoulder_pin's, one element at a time, on a motion.
+
+``formulation="rmr"`` (:data:`~shoulder_pin.statics.options.RMR_OPTIONS`) is the TU Delft RMR solver's problem
+(Belli et al. 2023) on shoulder_pin's one pose QP. :func:`compare_formulations` solves a motion with it,
+then changes one element after another toward shoulder_pin's default formulation (:data:`FORMULATION_STEPS`;
+each step keeps the changes before it, and the last one is ``StaticsOptions()``), and reports per step the
+frames solved, the GH force and how the activations correlate with the RMR ones (Pearson r per muscle over
+the frames, muscles that vary in both). What each step changes, and why shoulder_pin chose it, is the step's
+``why`` (also the README's table).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.posture.pose import Posture
+from shoulder_pin.statics.loads import Load
+from shoulder_pin.statics.options import RMR_OPTIONS, StaticsOptions
+
+__all__ = ["FORMULATION_STEPS", "FormulationStep", "compare_formulations", "median_correlation"]
+
+
+@dataclass(frozen=True)
+class FormulationStep:
+    """One element that differs between the formulations: its name, the options it sets, and why."""
+
+    name: str
+    options: dict[str, Any]
+    why: str
+
+
+#: from the RMR formulation to shoulder_pin's, one element a step (cumulative)
+FORMULATION_STEPS: tuple[FormulationStep, ...] = (
+    FormulationStep("rmr", dict(RMR_OPTIONS), "the peer: Σ a², 18.2° circular cone, reserves (weight 10), free "
+                    "elbow and forearm, rigid-tendon passive force, OpenSim's ST and SC joints"),
+    FormulationStep("scapula on TS/AI contacts", {"scapula_joint": "contacts"},
+                    "the scapula pushes on the thorax at TS and AI (unilateral, DSEM's contact model) instead of "
+                    "riding a bilateral joint that can also pull it onto the thorax"),
+    FormulationStep("SC axial moment about the clavicle", {"sc_axial": "free"},
+                    "the SC joint carries the moment about the clavicle's long axis (the costoclavicular "
+                    "ligament), not about OpenSim's coordinate-defined blocked axis"),
+    FormulationStep("no passive force", {"passive": "off"},
+                    "the source's passive parameters overload the adducted arm (README, muscle model)"),
+    FormulationStep("elbow balanced", {"balance_elbow": True},
+                    "the elbow flexion moment is part of the equilibrium (the supplement's elbow muscles), so "
+                    "the biceps is not a free shoulder actuator"),
+    FormulationStep("no reserves", {"reserves": False, "reserve_weight": StaticsOptions().reserve_weight},
+                    "muscles alone balance the shoulder: a pose they cannot hold is reported infeasible"),
+    FormulationStep("Kian 2019 cone", {"gh_stability": "kian2019"},
+                    "the elliptical stability cone of concavity-compression data (31.4° × 18.8°)"),
+    FormulationStep("stress² criterion (shoulder_pin)", {"criterion": "stress2"},
+                    "Σ (F/PCSA)², the criterion of the paper the project grows from"),
+)
+
+
+def median_correlation(a: np.ndarray, b: np.ndarray, min_std: float = 1e-4) -> tuple[float, int]:
+    """Median over muscles of Pearson's r between the columns of ``a`` and ``b`` (frames × muscles), over the
+    muscles whose activation varies (std > ``min_std``) in both; NaN and 0 when none does."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ok = (a.std(axis=0) > min_std) & (b.std(axis=0) > min_std)
+    if not ok.any():
+        return float("nan"), 0
+    r = [float(np.corrcoef(a[:, j], b[:, j])[0, 1]) for j in np.flatnonzero(ok)]
+    return float(np.median(r)), len(r)
+
+
+def compare_formulations(model: Model, postures: Sequence[Posture], loads: Sequence[Load] = (), *,
+                         times: Sequence[float] | None = None,
+                         steps: Sequence[FormulationStep] = FORMULATION_STEPS) -> list[dict[str, Any]]:
+    """Solve the motion at every step of ``steps`` (cumulative options, the first the RMR formulation's) and
+    report per step: ``name``, ``why``, ``options`` (the changes), ``solved`` (frames optimal) of ``frames``,
+    ``median_r_vs_rmr`` and ``muscles_compared`` (activations against the first step's, frames solved in both),
+    ``gh_force_bw`` (median over the solved frames) and ``max_reserve_Nm``. ``times`` [s]: inertia from the motion."""
+    from shoulder_pin.statics.trajectory import solve_trajectory
+
+    options: dict[str, Any] = {}
+    out: list[dict[str, Any]] = []
+    first: np.ndarray | None = None
+    first_ok: np.ndarray | None = None
+    for step in steps:
+        options.update(step.options)
+        result = solve_trajectory(model, postures, loads, times=times, **options)
+        acts = np.array([s.activations for s in result.solutions])
+        ok = np.array([s.ok for s in result.solutions])
+        if first is None:
+            first, first_ok = acts, ok
+        both = ok & first_ok  # type: ignore[operator]
+        r, k = median_correlation(first[both], acts[both]) if both.sum() >= 3 else (float("nan"), 0)
+        gh = [s.gh_force_bw for s in result.solutions if s.ok]
+        reserves = [float(np.max(np.abs(s.reserves))) for s in result.solutions if s.ok and s.reserves.size]
+        out.append({"name": step.name, "why": step.why, "options": dict(step.options), "frames": len(postures),
+                    "solved": int(ok.sum()), "median_r_vs_rmr": r, "muscles_compared": k,
+                    "gh_force_bw": float(np.median(gh)) if gh else None,
+                    "max_reserve_Nm": max(reserves) if reserves else 0.0})
+    return out

@@ -1,0 +1,149 @@
+"""OpenSim's scapulothoracic and sternoclavicular joints as constraints of the pose QP (the RMR formulation).
+
+The TU Delft RMR solver (Belli et al. 2023, PLOS One 18:e0295003) solves the thoracoscapular model as OpenSim
+builds it: the scapula rides on the ``ScapulothoracicJoint`` (four coordinates: abduction, elevation, upward
+rotation, winging), the clavicle on a two-coordinate ``sternoclavicular`` joint (its third rotation held
+constant) and the two meet at the AC ``PointConstraint``. shoulder_pin's chain has the AC ball joint too,
+but balls at SC and the scapula hanging from the clavicle, pushed by TS and AI contacts. With
+``scapula_joint="opensim"`` and ``sc_axial="opensim"`` (both set by ``formulation="rmr"``) the pose QP
+replaces the contacts by what the OpenSim joints carry:
+
+* **the scapulothoracic joint's constraint wrench**: the scapula's motions that the joint allows at this
+  pose span four twists (one per ST coordinate, from :meth:`JointMap.scapula_in_thorax` by central
+  differences); the wrenches that do no work on them span two dimensions. Two free (bilateral) unknowns
+  along that basis act on the scapula at its origin: the joint's normal load and the moment it blocks;
+* **the sternoclavicular joint's blocked rotation**: a free couple on the clavicle about
+  ω_prot × ω_elev, the axis about which the clavicle cannot turn.
+
+The ST and SC coordinates of the pose are fitted to its bone rotations (and the scapula origin) by
+Gauss–Newton; for a posture read from an OpenSim motion they are the motion's, to the AC gap of the file
+(``fit_residual``: rotation [rad] and scapula-origin distance [m] left by the fit). Frames: the kinematics'
+(thorax) frame; forces N, couples N·m per unit unknown.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from shoulder_pin.errors import PostureError
+from shoulder_pin.model.frozen import Model
+from shoulder_pin.posture.opensim_joints import JointMap, load_joint_map
+
+__all__ = ["JointConstraintWrenches", "opensim_constraint_wrenches"]
+
+#: length that makes the scapula's couples and origin offsets commensurate with forces and rotations [m]
+_LENGTH = 0.05
+_FD_STEP = 1e-6  # central differences of the joint maps [rad]
+_GN_TOL, _GN_ITER = 1e-13, 40
+
+
+@dataclass(frozen=True)
+class JointConstraintWrenches:
+    """The unit constraint wrenches of OpenSim's ST and SC joints at one pose (thorax frame).
+
+    ``st_force`` (2, 3) [N] and ``st_couple`` (2, 3) [N·m]: two wrenches on the scapula at ``point`` (3,) [m]
+    (its origin) that do no work on any motion the ST joint allows; ``sc_couple`` (3,): a unit couple on the
+    clavicle about the SC joint's blocked axis; ``st_coordinates`` (4,), ``sc_coordinates`` (2,) [rad] the
+    fitted OpenSim coordinates; ``fit_residual`` = (rotation [rad], scapula origin [m]) left by the fit.
+    """
+
+    point: np.ndarray
+    st_force: np.ndarray
+    st_couple: np.ndarray
+    sc_couple: np.ndarray
+    st_coordinates: np.ndarray
+    sc_coordinates: np.ndarray
+    fit_residual: tuple[float, float]
+
+
+def _vee(W: np.ndarray) -> np.ndarray:
+    return np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]]) / 2.0
+
+
+def _sc_coordinates(jm: JointMap) -> list[str]:
+    return [c for c, _s, _i in jm.joints["sc"]["functions"] if c is not None]
+
+
+def _fit(residual, x0: np.ndarray) -> np.ndarray:
+    """Gauss–Newton on ``residual(x)`` (central-difference Jacobian) from ``x0``."""
+    x = np.array(x0, dtype=float)
+    for _ in range(_GN_ITER):
+        r = residual(x)
+        J = np.empty((r.size, x.size))
+        for i in range(x.size):
+            e = np.zeros(x.size)
+            e[i] = _FD_STEP
+            J[:, i] = (residual(x + e) - residual(x - e)) / (2 * _FD_STEP)
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        x += step
+        if not np.all(np.isfinite(x)):
+            raise PostureError("the OpenSim joint coordinates of this posture could not be fitted (not finite)")
+        if np.max(np.abs(step)) < _GN_TOL:
+            break
+    return x
+
+
+def opensim_constraint_wrenches(model: Model, R_bodies: np.ndarray, t_bodies: np.ndarray,
+                                guess: tuple[np.ndarray, np.ndarray] | None = None) -> JointConstraintWrenches:
+    """The ST and SC constraint wrenches (module docstring) of the pose whose thorax, clavicle and scapula
+    rotations and origins are ``R_bodies[0:3]`` (3, 3, 3) and ``t_bodies[0:3]`` (3, 3) [m] in the
+    kinematics' frame; ``guess``: (ST coordinates (4,), SC coordinates (2,)) to start the fit from (default:
+    the source's default coordinates)."""
+    jm = load_joint_map(model)
+    R0 = np.asarray(R_bodies[0], dtype=float)
+    R_clav = R0.T @ R_bodies[1]
+    R_scap = R0.T @ R_bodies[2]
+    p_scap = R0.T @ (np.asarray(t_bodies[2], dtype=float) - t_bodies[0])
+    st_names = list(jm.joints["scapulothoracic"]["coordinates"])
+    sc_names = _sc_coordinates(jm)
+    if guess is None:
+        st0 = np.array([float(jm.coordinates[c]["default"]) for c in st_names])
+        sc0 = np.array([float(jm.coordinates[c]["default"]) for c in sc_names])
+    else:
+        st0, sc0 = np.asarray(guess[0], dtype=float), np.asarray(guess[1], dtype=float)
+
+    def st_pose(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return jm.scapula_in_thorax(dict(zip(st_names, theta)))
+
+    def st_residual(theta: np.ndarray) -> np.ndarray:
+        R, p = st_pose(theta)
+        return np.concatenate([pin.log3(R_scap.T @ R), (p - p_scap) / _LENGTH])
+
+    def sc_rotation(values: np.ndarray) -> np.ndarray:
+        return jm.custom_rotation("sc", dict(zip(sc_names, values)))
+
+    def sc_residual(values: np.ndarray) -> np.ndarray:
+        return pin.log3(R_clav.T @ sc_rotation(values))
+
+    theta = _fit(st_residual, st0)
+    sc = _fit(sc_residual, sc0)
+    R_st, p_st = st_pose(theta)
+    # the ST joint's four twists (thorax frame): ω_i and the velocity of shoulder_pin's scapula origin
+    motions = np.empty((4, 6))
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = _FD_STEP
+        (Rp, pp), (Rm, pm) = st_pose(theta + e), st_pose(theta - e)
+        omega = _vee((Rp - Rm) / (2 * _FD_STEP) @ R_st.T)
+        v = (pp - pm) / (2 * _FD_STEP) + np.cross(omega, p_scap - p_st)
+        motions[i] = np.concatenate([v, _LENGTH * omega])
+    # wrenches y = (f, n / L) with f·v + n·ω = 0 for all four: the two right singular vectors of the null space
+    basis = np.linalg.svd(motions)[2][4:]
+    st_force = basis[:, :3] @ R0.T
+    st_couple = (_LENGTH * basis[:, 3:]) @ R0.T
+    # the SC joint: the clavicle turns about ω_1 and ω_2 only; the couple about ω_1 × ω_2 does no work
+    R_sc = sc_rotation(sc)
+    omegas = []
+    for i in range(len(sc_names)):
+        e = np.zeros(len(sc_names))
+        e[i] = _FD_STEP
+        omegas.append(_vee((sc_rotation(sc + e) - sc_rotation(sc - e)) / (2 * _FD_STEP) @ R_sc.T))
+    axis = np.cross(omegas[0], omegas[1])
+    axis /= np.linalg.norm(axis)
+    rot_res = max(float(np.linalg.norm(pin.log3(R_scap.T @ R_st))), float(np.linalg.norm(sc_residual(sc))))
+    return JointConstraintWrenches(point=np.array(t_bodies[2], dtype=float), st_force=st_force, st_couple=st_couple,
+                                   sc_couple=R0 @ axis, st_coordinates=theta, sc_coordinates=sc,
+                                   fit_residual=(rot_res, float(np.linalg.norm(p_st - p_scap))))
