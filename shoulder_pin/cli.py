@@ -815,8 +815,17 @@ def cmd_import_osim(args: argparse.Namespace) -> int:
     _writable(args.out, "--out", folder=True)
     paths = dict(import_osim(args.file, args.out))
     paths["OpenSim joints (for read_motion / --mot)"] = write_joint_map(args.file, args.out)
+    factors = None
+    if not args.no_supplement:
+        from shoulder_pin.population import write_supplement_for
+
+        path, factors = write_supplement_for(args.out)
+        paths["supplement (the packaged elbow muscles and ligaments, scaled to this model)"] = path
     for kind, path in paths.items():
         print(f"wrote {kind}: {path}")
+    if factors is not None:
+        print("  supplement body scale factors (x, y, z): " + "; ".join(
+            f"{b} {' '.join(f'{v:.3f}' for v in f)}" for b, f in factors.items() if not np.allclose(f, 1.0)))
     return 0
 
 
@@ -1115,6 +1124,10 @@ def _parser() -> argparse.ArgumentParser:
                                             "OpenSim joints, for motions)", model=False)
     p.add_argument("file", metavar="FILE.osim", help="the .osim file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--no-supplement", action="store_true",
+                   help="do not write supplement.yaml (by default: the packaged model's elbow muscles and ligaments, "
+                        "scaled to the imported model by factors fitted to its muscle points; without them the "
+                        "balanced elbow has only the biceps and triceps long head)")
     return parser
 
 

@@ -39,7 +39,8 @@ from shoulder_pin.model.scale import FORCE_SCALINGS, scale_factors, write_scaled
 from shoulder_pin.olo.curves import circular_mean_deg
 from shoulder_pin.shoulder import ShoulderModel, load_model
 
-__all__ = ["SEGMENTS", "Subject", "load_subjects", "population_olo", "scale_model", "segment_lengths"]
+__all__ = ["SEGMENTS", "Subject", "fitted_scale_factors", "load_subjects", "population_olo", "scale_model",
+           "segment_lengths", "write_supplement_for"]
 
 #: segment lengths a subject may give: body → the two landmarks (or joint centre) it is measured between
 SEGMENTS = {"humerus": ("gh", "centelbow"), "clavicle": ("sc", "acc"), "scapula": ("aa", "ts"), "thorax": ("ij", "px")}
@@ -208,3 +209,73 @@ def population_olo(model: Model, subjects: Sequence[Subject], elevations: Sequen
     write_text_atomic(out / "population.json", json.dumps(to_jsonable(summary), indent=1, allow_nan=False))
     write_text_atomic(out / "population.csv", "".join(",".join(map(str, r)) + "\n" for r in rows))
     return summary
+
+
+def fitted_scale_factors(reference: Model, subject: Model, min_points: int = 3) -> dict[str, np.ndarray]:
+    """Per-body scale factors (3,) that map ``reference``'s body-fixed points onto ``subject``'s, fitted axis by
+    axis by least squares over the points both models share: the muscles' path points (same muscle, same
+    point) and the joint centres. The inverse of OpenSim's scale tool for a subject-scaled copy of a model;
+    a body with fewer than ``min_points`` shared points gets 1."""
+    pairs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    theirs = {m.name: m for m in subject.muscles}
+    for mine in reference.muscles:
+        other = theirs.get(mine.name)
+        if other is None or len(other.points) != len(mine.points):
+            continue
+        for p, q in zip(mine.points, other.points):
+            if p.body == q.body and hasattr(p, "location") and hasattr(q, "location"):  # fixed points
+                pairs.setdefault(p.body, []).append((np.asarray(p.location, float), np.asarray(q.location, float)))
+    for name, joint in reference.joints.items():
+        other_joint = subject.joints.get(name)
+        if other_joint is None:
+            continue
+        pairs.setdefault(joint.parent, []).append((np.asarray(joint.centre_in_parent, float),
+                                                   np.asarray(other_joint.centre_in_parent, float)))
+        pairs.setdefault(joint.child, []).append((np.asarray(joint.centre_in_child, float),
+                                                  np.asarray(other_joint.centre_in_child, float)))
+    factors = {}
+    for body, pts in pairs.items():
+        if len(pts) < min_points:
+            continue
+        g, s = np.array([a for a, _b in pts]), np.array([b for _a, b in pts])
+        den = (g * g).sum(axis=0)
+        factors[body] = np.where(den > 1e-12, (g * s).sum(axis=0) / np.where(den > 1e-12, den, 1.0), 1.0)
+    return factors
+
+
+def write_supplement_for(model_dir: str | Path, reference: ShoulderModel | None = None) -> tuple[Path, dict[str, np.ndarray]]:
+    """Write ``supplement.yaml`` (the elbow muscles and ligaments the source lacks) into ``model_dir``, the packaged
+    model's supplement scaled to the model there: body factors from :func:`fitted_scale_factors` (a subject-scaled
+    copy of the source model) for the thorax, clavicle and scapula, the humerus's length ratio for the arm's
+    bodies; fibre and tendon slack lengths by the musculotendon length ratio at the rest posture, F0 unchanged
+    (OpenSim's scale tool). Returns the path and the factors.
+
+    Raises:
+        ModelFileError: the reference model has no supplement, or the model in ``model_dir`` is unreadable.
+    """
+    from shoulder_pin.model.scale import scale_supplement
+
+    ref = reference if reference is not None else load_model()
+    if ref.supplement_path is None:
+        raise ModelFileError("the reference model has no supplement.yaml to scale")
+    out = Path(model_dir)
+    subject = load_model(out / "shoulder.urdf", supplement=False)
+    fitted = fitted_scale_factors(ref, subject)
+    # the girdle: per-axis factors fitted to its many shared points; the arm (few shared points along a long
+    # bone): uniform, the humerus's GH-to-elbow length ratio, for the humerus and the forearm bodies
+    arm = segment_lengths(subject)["humerus"] / segment_lengths(ref)["humerus"]
+    chosen: dict[str, Any] = {b: fitted[b] for b in ("thorax", "clavicle", "scapula") if b in fitted}
+    chosen.update({b: arm for b in ("humerus", "ulna", "radius", "hand")})
+    f = scale_factors(chosen)
+    label = f"the model in {out.name} (girdle factors fitted to its muscle points and joint centres, arm by its length)"
+    names = [m.name for m in ref.muscles if m.name not in set(subject.muscle_names)]
+    with tempfile.TemporaryDirectory(prefix="shoulder_pin_supplement_") as tmp:
+        scale_supplement(ref.supplement_path, Path(tmp), f, None, 1.0, label)
+        geometry = load_model(out / "shoulder.urdf", supplement=Path(tmp) / "supplement.yaml")
+        rest_ref, rest_geo = ref.rhythm_posture(0.0), geometry.rhythm_posture(0.0)
+        before = dict(zip(ref.muscle_names, ref.muscle_lengths(rest_ref)))
+        after = dict(zip(geometry.muscle_names, geometry.muscle_lengths(rest_geo)))
+    length_ratio = {n: after[n] / before[n] for n in names}
+    path = scale_supplement(ref.supplement_path, out, f, length_ratio, 1.0, label)
+    load_model(out / "shoulder.urdf")  # the written supplement loads with the model
+    return path, f

@@ -197,3 +197,45 @@ def test_lowpass_keeps_slow_motion_and_refuses_bad_cutoffs(model, tmp_path):
     for bad in (0.0, -1.0, 60.0):
         with pytest.raises(MotionFileError, match="lowpass_hz|Nyquist"):
             read_motion(MOT, model, lowpass_hz=bad)
+
+
+SUBJECT_OSIM = Path(__file__).resolve().parents[2] / "shared" / "reference" / "seth2019-thoracoscapular" / \
+    "TSM_subject_noWeight_rmr-solver.osim"
+
+
+@pytest.mark.skipif(not SUBJECT_OSIM.is_file(), reason="no subject-scaled model")
+def test_import_writes_the_supplement_scaled_to_the_subject(model, tmp_path):
+    """import-osim of the subject-scaled model: the elbow muscles and ligaments scaled by factors fitted to the
+    shared muscle points (the arm by its GH-to-elbow length); every frame of its own OpenSim motion then solves
+    with both formulations."""
+    import shoulder_pin as sp
+    from shoulder_pin.population import fitted_scale_factors, segment_lengths
+
+    assert main(["import-osim", str(SUBJECT_OSIM), "--out", str(tmp_path / "tsm")]) == 0
+    subject = sp.load_model(tmp_path / "tsm")
+    assert subject.supplement_path is not None and subject.n_muscles == model.n_muscles
+    arm = segment_lengths(subject)["humerus"] / segment_lengths(model)["humerus"]
+    bra_ref = next(m for m in model.muscles if m.name == "BRA").points[0].location
+    bra_sub = next(m for m in subject.muscles if m.name == "BRA").points[0].location
+    np.testing.assert_allclose(np.asarray(bra_sub), arm * np.asarray(bra_ref), rtol=1e-12)
+    source_only = sp.load_model(tmp_path / "tsm", supplement=False)
+    girdle = fitted_scale_factors(model, source_only)
+    assert all(0.8 < v < 1.35 for b in ("thorax", "clavicle", "scapula") for v in girdle[b])
+    # the same model against itself: factors 1 (the fit is exact on a model's own points)
+    for f in fitted_scale_factors(model, sp.load_model(supplement=False)).values():
+        np.testing.assert_allclose(f, 1.0, atol=1e-12)
+    postures = [subject.rhythm_posture(e, 30.0) for e in (30.0, 90.0)]
+    for p in postures:
+        assert solve(subject, p, [HandLoad(2.0)]).ok
+
+
+def test_a_model_without_elbow_muscles_leaves_the_elbow_row_out(tmp_path):
+    import shoulder_pin as sp
+    from shoulder_pin.errors import ShoulderPinWarning
+
+    source = sp.load_model(supplement=False)
+    posture = source.rhythm_posture(90.0, 30.0)
+    with pytest.warns(ShoulderPinWarning, match="no mono-articular elbow muscle"):
+        problem = build_problem_reference(source, posture, (), StaticsOptions())
+    assert "elbow_flexion" not in problem.row_names
+    assert solve(source, posture, [HandLoad(2.0)]).ok

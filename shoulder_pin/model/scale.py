@@ -35,7 +35,7 @@ from shoulder_pin.errors import ModelFileError, OptionError
 from shoulder_pin.model.io.model_file import dump_model_file, load_model_file
 from shoulder_pin.model.io.xml_safe import parse_model_xml
 
-__all__ = ["FORCE_SCALINGS", "scale_factors", "write_scaled_model"]
+__all__ = ["FORCE_SCALINGS", "scale_factors", "scale_supplement", "write_scaled_model"]
 
 #: how peak isometric forces scale: OpenSim's default (unchanged) or with mass^(2/3)
 FORCE_SCALINGS = ("none", "mass^(2/3)")
@@ -128,16 +128,17 @@ def _scale_muscles(muscles: list[dict[str, Any]], f: dict[str, np.ndarray], leng
         m["max_isometric_force"] = float(m["max_isometric_force"] * force)
 
 
-def _scale_supplement(path: Path, out: Path, f: dict[str, np.ndarray], length_ratio: Mapping[str, float] | None,
-                      force: float, label: str) -> None:
-    """The supplement (``supplement.yaml``: elbow muscles, their wraps, ligaments) scaled like the muscle file;
-    a ligament's slack length with the mean factor of its two bodies."""
+def scale_supplement(path: str | Path, out: str | Path, f: dict[str, np.ndarray],
+                     length_ratio: Mapping[str, float] | None, force: float, label: str) -> Path:
+    """The supplement ``path`` (``supplement.yaml``: elbow muscles, their wraps, ligaments) scaled like the muscle
+    file by the body factors ``f`` and written to ``out/supplement.yaml``; a ligament's slack length with the
+    mean factor of its two bodies. Returns the written path."""
     import yaml
 
     from shoulder_pin.fileio import write_text_atomic
     from shoulder_pin.model.io.model_file import _NoAliasLoader
 
-    raw = yaml.load(path.read_text(encoding="utf-8"), Loader=_NoAliasLoader)  # noqa: S506 - the safe loader
+    raw = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=_NoAliasLoader)  # noqa: S506 - the safe loader
     _scale_wrap_objects(raw["wrap_objects"], f)
     _scale_muscles(raw["muscles"], f, length_ratio, force)
     for lig in raw["ligaments"]:
@@ -145,8 +146,8 @@ def _scale_supplement(path: Path, out: Path, f: dict[str, np.ndarray], length_ra
             p["location"] = (np.asarray(p["location"]) * f[p["body"]]).tolist()
         if "slack_length" in lig:
             lig["slack_length"] = float(lig["slack_length"] * np.mean([f[p["body"]].mean() for p in lig["points"]]))
-    write_text_atomic(out / "supplement.yaml", f"# scaled by shoulder_pin (model/scale.py) for {label}\n"
-                      + yaml.safe_dump(raw, sort_keys=False, width=120))
+    return write_text_atomic(Path(out) / "supplement.yaml", f"# scaled by shoulder_pin (model/scale.py) for {label}\n"
+                             + yaml.safe_dump(raw, sort_keys=False, width=120))
 
 
 def write_scaled_model(urdf_path: str | Path, muscles_path: str | Path, out_dir: str | Path, factors: Mapping[str, Any],
@@ -202,7 +203,7 @@ def write_scaled_model(urdf_path: str | Path, muscles_path: str | Path, out_dir:
 
     supplement = muscles_path.with_name("supplement.yaml")
     if supplement.is_file():
-        _scale_supplement(supplement, out, f, length_ratio, force, label)
+        scale_supplement(supplement, out, f, length_ratio, force, label)
     yaml_out = write_text_atomic(out / "muscles.yaml", dump_model_file(
         raw, f"scaled by shoulder_pin (model/scale.py) for {label}; mass ratio {mass_ratio:g}, forces {force_scaling}"))
     return urdf_out, yaml_out

@@ -9,11 +9,13 @@ round-off (``tests/test_compiled_stage.py``). It is not a public engine switch.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
+from shoulder_pin.errors import ShoulderPinWarning
 from shoulder_pin.model.data import ShoulderData
 from shoulder_pin.model.frozen import BODIES, Model
 from shoulder_pin.muscles.hill import fibre_state, hill_parameters, muscle_capacity
@@ -42,7 +44,7 @@ from shoulder_pin.statics.problem import StaticProblem
 ELBOW_Q = 12
 
 __all__ = ["ELBOW_Q", "build_problem_reference", "ligament_geometry", "ligament_taut", "muscle_subtree_forces",
-           "st_joint_columns", "tangential_penalty"]
+           "has_elbow_muscles", "st_joint_columns", "tangential_penalty"]
 
 
 def _contact_columns(model: Model, data: pin.Data, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -190,7 +192,7 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
         names += list(JOINT_ROWS[0:3])
     sel.append(np.eye(model.nv)[3:9])
     names += list(JOINT_ROWS[3:9])
-    if o.balance_elbow:
+    if o.balance_elbow and has_elbow_muscles(model):
         sel.append(np.eye(model.nv)[9:10])
         names.append("elbow_flexion")
     S = np.vstack(sel)
@@ -284,6 +286,24 @@ def build_problem_reference(model: Model, posture: Posture, loads: Sequence[Load
     return StaticProblem(o, qp, tuple(names), m, slices, f_act, f_pas, A_full, b_full, sc_axis, reactions, rot,
                          glen_axis, body_weight, lp_cost, lp_ub, b_load, u_load, S,
                          None if cone is None else cone.rows, wrenches)
+
+
+def has_elbow_muscles(model: Model) -> bool:
+    """Whether ``model`` has a mono-articular elbow muscle (every path point on the humerus or below): without
+    one (a source model without its ``supplement.yaml``) ``balance_elbow`` leaves the elbow row out, with a
+    :class:`~shoulder_pin.errors.ShoulderPinWarning` once per model, since the biceps and triceps long head
+    alone cannot hold every pose."""
+    def check() -> bool:
+        arm = {"humerus", "ulna", "radius", "hand"}
+        found = any(all(p.body in arm for p in m.points) for m in model.muscles)
+        if not found:
+            warnings.warn(f"{model.urdf_path.parent}: the model has no mono-articular elbow muscle (no "
+                          "supplement.yaml); balance_elbow leaves the elbow row out (write one with "
+                          "`shoulder-pin import-osim`, or load_model(..., supplement=PATH))", ShoulderPinWarning,
+                          stacklevel=4)
+        return found
+
+    return bool(model.derived("has_elbow_muscles", check))
 
 
 def st_joint_columns(model: Model, data: pin.Data, wrenches: JointConstraintWrenches) -> np.ndarray:
