@@ -136,6 +136,12 @@ def test_compiled_fill_equals_the_reference(model, motion, options):
             np.testing.assert_allclose(got.reactions[joint][1], ref.reactions[joint][1], atol=1e-6)
 
 
+def test_rmr_cone_is_the_solvers_angle_at_the_humeral_head():
+    """get_glenoid_status: acos of the angle between head→glenoid centre and head→glenoid edge (markers of the
+    subject-scaled model shipped with the solver)."""
+    assert RMR_HALF_ANGLE_DEG == pytest.approx(19.0338, abs=1e-4)
+
+
 def test_rmr_options_and_names():
     o = StaticsOptions(formulation="rmr", criterion="stress2", gh_stability="kian2019")
     for name, value in RMR_OPTIONS.items():
@@ -158,7 +164,7 @@ def test_rmr_solves_every_frame_of_the_measured_motion(model, motion, mass):
     for s in result.solutions:
         assert s.ok, s.message
         assert s.residual <= RESIDUAL_TOL
-        assert s.gh_angle_deg <= RMR_HALF_ANGLE_DEG + 0.05  # the 16-facet polygon is inscribed in the circle
+        assert s.gh_angle_deg <= RMR_HALF_ANGLE_DEG + 1e-6  # the 64-facet polygon is inscribed in the circle
         assert np.all(s.contact_forces == 0.0)  # the scapula bears on the ST joint, not on TS/AI
         assert np.max(np.abs(s.reserves)) < 0.2  # N·m: muscles do the work, reserves only a remainder
         st = s.scapulothoracic_joint

@@ -35,7 +35,7 @@ class FormulationStep:
 
 #: from the RMR formulation to shoulder_pin's, one element a step (cumulative)
 FORMULATION_STEPS: tuple[FormulationStep, ...] = (
-    FormulationStep("rmr", dict(RMR_OPTIONS), "the peer: Σ a², 18.2° circular cone, reserves (weight 10), free "
+    FormulationStep("rmr", dict(RMR_OPTIONS), "the peer: Σ a², 19.0° circular cone, reserves (weight 10), free "
                     "elbow and forearm, rigid-tendon passive force, OpenSim's ST and SC joints"),
     FormulationStep("scapula on TS/AI contacts", {"scapula_joint": "contacts"},
                     "the scapula pushes on the thorax at TS and AI (unilateral, DSEM's contact model) instead of "
@@ -50,7 +50,7 @@ FORMULATION_STEPS: tuple[FormulationStep, ...] = (
                     "the biceps is not a free shoulder actuator"),
     FormulationStep("no reserves", {"reserves": False, "reserve_weight": StaticsOptions().reserve_weight},
                     "muscles alone balance the shoulder: a pose they cannot hold is reported infeasible"),
-    FormulationStep("Kian 2019 cone", {"gh_stability": "kian2019"},
+    FormulationStep("Kian 2019 cone", {"gh_stability": "kian2019", "cone_facets": StaticsOptions().cone_facets},
                     "the elliptical stability cone of concavity-compression data (31.4° × 18.8°)"),
     FormulationStep("stress² criterion (shoulder_pin)", {"criterion": "stress2"},
                     "Σ (F/PCSA)², the criterion of the paper the project grows from"),

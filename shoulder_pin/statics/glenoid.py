@@ -5,13 +5,15 @@ head centre; ``s`` is the scapula's Y axis (superior) made orthogonal to ``n``; 
 anteriorly. The direction comes from the ``Glenoid_Center`` marker and GH centre of the subject-scaled
 copy of the same model shipped with the RMR solver (Belli et al. 2023, CC BY 4.0): glenoid centre
 (−0.028275, −0.036419, −0.019079) m, GH centre (−0.008325, −0.032770, 0.008594) m, scapula frame. Its
-``Glenoid_Edge`` marker gives the RMR solver's circular cone of atan(11.3 mm / 34.3 mm) = 18.2°.
+``Glenoid_Edge`` marker gives the RMR solver's circular cone: the angle at the humeral head centre between
+the glenoid centre and the glenoid edge, 19.03° (its ``get_glenoid_status``; an earlier release used
+atan(11.3 mm / 34.3 mm) = 18.2°, the angle at the glenoid centre).
 
 Cones (the force F of the humerus on the glenoid, compression C = −F·n ≥ 0, shear F·s, F·a):
 
 * ``"kian2019"``: ellipse of shear/compression ratios 0.61 superior–inferior and 0.34
   anterior–posterior (half-angles 31.4° and 18.8°; Kian et al. 2019, after Lippitt & Matsen 1993);
-* ``"rmr"``: the RMR solver's circle of 18.2°;
+* ``"rmr"``: the RMR solver's circle of 19.03°;
 * ``"none"``: no constraint.
 
 The ellipse is replaced by an inscribed polygon of ``facets`` sides (inner approximation, so a
@@ -32,8 +34,8 @@ __all__ = ["GH_CONES", "GlenoidCone", "glenoid_axes", "glenoid_cone"]
 _GLENOID_CENTRE_RMR = np.array([-0.028274890797256161, -0.036418712005872468, -0.019079392941182494])
 _GH_CENTRE_RMR = np.array([-0.0083245245186914282, -0.032770446729409215, 0.0085935842954960595])
 _GLENOID_EDGE_RMR = np.array([-0.034365386684743454, -0.041114643316494053, -0.010873617727058225])
-_RMR_HALF_ANGLE = float(np.arctan(np.linalg.norm(_GLENOID_EDGE_RMR - _GLENOID_CENTRE_RMR)
-                                  / np.linalg.norm(_GH_CENTRE_RMR - _GLENOID_CENTRE_RMR)))
+_TO_CENTRE, _TO_EDGE = _GLENOID_CENTRE_RMR - _GH_CENTRE_RMR, _GLENOID_EDGE_RMR - _GH_CENTRE_RMR
+_RMR_HALF_ANGLE = float(np.arccos(_TO_CENTRE @ _TO_EDGE / (np.linalg.norm(_TO_CENTRE) * np.linalg.norm(_TO_EDGE))))
 
 #: cone name → (superior–inferior, anterior–posterior) shear/compression ratio, or None for no cone
 GH_CONES: dict[str, tuple[float, float] | None] = {

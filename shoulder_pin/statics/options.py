@@ -32,12 +32,14 @@ SCAPULA_JOINTS = ("contacts", "opensim")
 #: the formulations: shoulder_pin's own (every option as given) and the TU Delft RMR solver's (Belli et al. 2023)
 FORMULATIONS = ("shoulder_pin", "rmr")
 #: what ``formulation="rmr"`` sets (the RMR solver, Belli et al. 2023, PLOS One 18:e0295003, and its code): Σ a²
-#: with unit weights; the GH force in the circular cone of its glenoid markers; reserve actuators on the nine
+#: with unit weights; the GH force in the circular cone of its glenoid markers (19.03°; 64 facets, so the
+#: inscribed polygon is within 0.03° of the circle); reserve actuators on the nine
 #: shoulder coordinates at weight 10 per (N·m)² (its optimal force 1 N·m, weight 10); the elbow and forearm
 #: left to free reserves (weight 0 in its cost: rows not balanced); muscle passive force with a rigid tendon
 #: (its Millard muscles with tendon compliance ignored); OpenSim's SC joint (a blocked third rotation) and
 #: ScapulothoracicJoint (a bilateral constraint) instead of the TS/AI contacts; no ligaments, no penalty
 RMR_OPTIONS: dict[str, Any] = {"criterion": "activation2", "weights": None, "gh_stability": "rmr", "stability": "cone",
+                               "cone_facets": 64,
                                "reserves": True, "reserve_weight": 10.0, "balance_elbow": False, "elbow_stop": False,
                                "ligaments": False, "passive": "rigid", "sc_axial": "opensim",
                                "scapula_joint": "opensim"}
