@@ -245,3 +245,16 @@ def test_a_model_without_elbow_muscles_leaves_the_elbow_row_out(tmp_path):
         problem = build_problem_reference(source, posture, (), StaticsOptions())
     assert "elbow_flexion" not in problem.row_names
     assert solve(source, posture, [HandLoad(2.0)]).ok
+
+
+def test_realtime_solver_and_coupled_trajectory_take_the_rmr_formulation(model, motion):
+    import shoulder_pin as sp
+
+    times, postures = motion
+    rs = sp.RealtimeSolver(model, formulation="rmr")
+    for p in postures[::9]:
+        got, want = rs.solve(p, [HandLoad(1.0)]), solve(model, p, [HandLoad(1.0)], formulation="rmr")
+        assert got.status == want.status == "optimal"
+        np.testing.assert_allclose(np.asarray(got.activations), want.activations, atol=1e-9)
+    coupled = solve_trajectory(model, postures[:8], [HandLoad(1.0)], times=times[:8], coupled=True, formulation="rmr")
+    assert all(s.ok for s in coupled.solutions)

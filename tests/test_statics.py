@@ -579,6 +579,25 @@ def test_huge_hand_load_is_infeasible_without_nan(model):
     json.dumps(sol.as_dict(), allow_nan=False, default=float)
 
 
+def test_an_assisting_load_too_small_reports_the_scales_that_work(model):
+    """Found by the long fuzz: an upward push at the elbow that assists an unholdable pose. Its feasible scales
+    are an interval above 1, so no scale ≤ 1 is feasible: max_load_scale is None and the message gives the
+    interval (checked at its ends by solving); a push that is too large reports its largest scale."""
+    from shoulder_pin.statics.solution import largest_load_scale, smallest_load_scale
+
+    post = model.rhythm_posture(75.0, 120.0, -29.0)
+    small = build_problem(model, post, [PointForce("centelbow", np.array([0.0, 10.0, 0.0]))])
+    sol = solve_problem(model, small)
+    assert sol.status == "infeasible" and sol.max_load_scale is None
+    low, high = smallest_load_scale(small), largest_load_scale(small)
+    assert 1.0 < low < high and f"{low:.3g} to {high:.3g}" in sol.message
+    for scale, ok in ((low * 1.01, True), (high * 0.99, True), (low * 0.95, False)):
+        push = PointForce("centelbow", np.array([0.0, 10.0 * scale, 0.0]))
+        assert solve(model, post, [push]).ok == ok, scale
+    large = solve(model, post, [PointForce("centelbow", np.array([0.0, 100.0, 0.0]))])
+    assert large.status == "infeasible" and 0.0 < large.max_load_scale < 1.0
+
+
 def test_infeasible_through_a_generic_solver_without_nan(model):
     """quadprog returns no x for an infeasible QP (NaN inside QPResult): the solution must not show it."""
     problem = build_problem(model, _posture(model, 90.0), [HandLoad(200.0)])

@@ -272,6 +272,12 @@ def diagnose_problem(problem: StaticProblem) -> tuple[tuple[str, ...], float | N
         names = ("bounds",)
     scale = largest_load_scale(problem) if names else None
     msg = f"cannot balance {', '.join(names)}" if names else ""
+    if scale is not None and names and scale > 1.0 + 1e-6:  # feasible only above scale 1: an assisting load, too small
+        low = smallest_load_scale(problem)
+        if low is not None and low > 1.0:
+            msg += (f"; the given loads would have to be scaled by {low:.3g} to {scale:.3g} to be carried (they assist "
+                    "the pose but are too small); without them the pose cannot be held")
+            return names, None, msg
     if scale is not None and names:
         msg += f"; the largest feasible scale of the given loads is {scale:.3g}" if scale > 0 else \
             "; the pose cannot be held even without the external loads"
@@ -327,6 +333,22 @@ def largest_load_scale(problem: StaticProblem, *, bisection_steps: int = 20) -> 
         else:
             hi = mid
     return lo
+
+
+def smallest_load_scale(problem: StaticProblem) -> float | None:
+    """Smallest s ≥ 0 at which the loads scaled by s can be carried, by an LP in (x, s) (the feasible scales
+    form an interval); None if the pose has no loads or no scale is feasible."""
+    qp = problem.qp
+    if problem.b_load is None or problem.u_load is None or not np.any(problem.b_load) and not np.any(problem.u_load):
+        return None
+    A_eq = np.hstack([qp.A, -problem.b_load[:, None]])
+    A_ub = b_ub = None
+    if qp.n_in:
+        A_ub, b_ub = np.hstack([qp.C, -problem.u_load[:, None]]), qp.u - problem.u_load
+    c = np.zeros(qp.n + 1)
+    c[-1] = 1.0
+    res = solve_lp(c, A_eq, qp.b - problem.b_load, A_ub, b_ub, (np.append(qp.lb, 0.0), np.append(qp.ub, 1e6)))
+    return float(res.x[-1]) if res.status == "optimal" and np.isfinite(res.x[-1]) else None
 
 
 #: QP solvers tried, in this order, when ProxSuite fails on a problem (those installed)
