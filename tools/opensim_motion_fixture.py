@@ -3,7 +3,7 @@
 
 With OpenSim 4.6 on the thoracoscapular model: the thorax is tilted as in a measured motion
 (``ground_thorax_rot_x/y/z`` = 6°, −4°, −8°: 10.8° from upright, translations at their defaults); the humerus
-is raised in the scapular plane (plane_elv 30°, shoulder_elv 15° → 120°, axial_rot 20° → 0°) with the
+is raised in the scapular plane (plane_elv 30°, or ``--plane``; shoulder_elv 15° → 120°, axial_rot 20° → 0°) with the
 elbow flexed 10° → 50°; the girdle coordinates start from a rough rhythm (clavicle elevation and
 retraction, scapular upward rotation growing with elevation) and ``Model.assemble`` then moves them so
 that the AC point constraint holds (the thorax, GH and forearm coordinates are locked while assembling).
@@ -18,7 +18,7 @@ thorax frame, and writes
 The default suite's ``tests/test_motion.py`` reads ``tests/data/abduction_tilted.mot`` with
 ``shoulder_pin.read_motion`` and checks the bodies against the JSON (≤ 0.5 mm). Usage::
 
-    python tools/opensim_motion_fixture.py [--osim PATH] [--frames N] [--out tests/data/abduction_tilted]
+    python tools/opensim_motion_fixture.py [--osim PATH] [--frames N] [--plane DEG] [--dt S] [--out tests/data/abduction_tilted]
 """
 
 from __future__ import annotations
@@ -46,13 +46,14 @@ LOCKED = ("ground_thorax_rot_x", "ground_thorax_rot_y", "ground_thorax_rot_z", "
 TRANSLATIONS = ("ground_thorax_tx", "ground_thorax_ty", "ground_thorax_tz")
 
 
-def frame_targets(s: float, defaults: dict[str, float]) -> dict[str, float]:
-    """The coordinates [rad, m] set before assembly at progress ``s`` ∈ [0, 1] of the abduction."""
+def frame_targets(s: float, defaults: dict[str, float], plane_deg: float = 30.0) -> dict[str, float]:
+    """The coordinates [rad, m] set before assembly at progress ``s`` ∈ [0, 1] of the elevation in the plane
+    ``plane_deg`` (``plane_elv``: 0 frontal, 30 scapular, 90 sagittal)."""
     d = math.radians
     elev = d(15 + 105 * s)
     return {
         "ground_thorax_rot_x": d(6.0), "ground_thorax_rot_y": d(-4.0), "ground_thorax_rot_z": d(-8.0),
-        "plane_elv": d(30.0), "shoulder_elv": elev, "axial_rot": d(20 - 20 * s),
+        "plane_elv": d(plane_deg), "shoulder_elv": elev, "axial_rot": d(20 - 20 * s),
         "elbow_flexion": d(10 + 40 * s), "pro_sup": defaults["pro_sup"],
         "clav_prot": defaults["clav_prot"] - d(15) * s, "clav_elev": defaults["clav_elev"] + d(10) * s,
         "scapula_abduction": defaults["scapula_abduction"] - d(10) * s,
@@ -72,6 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--osim", type=Path, default=DEFAULT_OSIM)
     ap.add_argument("--frames", type=int, default=36)
+    ap.add_argument("--plane", type=float, default=30.0, metavar="DEG",
+                    help="plane of elevation (plane_elv) [deg]: 0 frontal, 30 scapular (the fixture), 90 sagittal")
+    ap.add_argument("--dt", type=float, default=0.01, metavar="S", help="time between frames [s]")
     ap.add_argument("--out", type=Path, default=REPO / "tests" / "data" / "abduction_tilted")
     args = ap.parse_args(argv)
     model = osim.Model(str(args.osim))
@@ -84,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     frames = []
     for k in range(args.frames):
         s = k / (args.frames - 1)
-        for n, v in frame_targets(s, defaults).items():
+        for n, v in frame_targets(s, defaults, args.plane).items():
             c = coords.get(n)
             c.setLocked(state, False)
             c.setValue(state, v, False)
@@ -103,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         origins = {b: (R_t.T @ (transform(model, state, b)[1] - p_t)).tolist() for b in BODIES}
         values = [coords.get(n).getValue(state) for n in names]
         row = osim.RowVector([math.degrees(v) if n not in TRANSLATIONS else v for n, v in zip(names, values)])
-        t = 0.01 * k
+        t = args.dt * k
         table.appendRow(t, row)
         frames.append({"time": t, "body_origins_in_thorax_m": origins, "thorax_rotation_in_ground": R_t.tolist(),
                        "ac_constraint_error_m": ac_error})
