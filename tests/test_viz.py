@@ -661,10 +661,14 @@ def test_browser_renders_the_live_server(viewer, model, posture, solution, tmp_p
     viewer.show(posture, solution, frame_camera=True)
     viewer.set_visible("legend", False)
     png = tmp_path / "live.png"
+    # --timeout (wall clock) beside --virtual-time-budget: the live page keeps its websocket open, and a CI run's
+    # Chromium once never ran out of virtual time (it hung for the full 120 s); the wall-clock stop then takes
+    # the screenshot after 40 s whatever the virtual clock does
     subprocess.run([str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
                     f"--user-data-dir={tmp_path / 'profile'}", "--window-size=900,700", "--virtual-time-budget=8000",
-                    f"--screenshot={png}", viewer.url()], capture_output=True, timeout=120, check=True)
+                    "--timeout=40000", f"--screenshot={png}", viewer.url()], capture_output=True, timeout=120,
+                   check=True)
     _assert_scene_drawn(mpimg.imread(png)[..., :3].astype(float), solution, 2000)
 
 
