@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import math
 import os
 import sys
 import warnings
@@ -444,7 +445,7 @@ def cmd_compare_formulations(args: argparse.Namespace) -> int:
           f"{'with' if args.dynamic else 'without'} inertia; each step keeps the ones above")
     print(f"  {'step':<36} {'solved':>8} {'median r':>9} {'GH [BW]':>8} {'reserve':>8}")
     for r in rows:
-        med = "-" if r["median_r_vs_rmr"] != r["median_r_vs_rmr"] else f"{r['median_r_vs_rmr']:.2f}"
+        med = "-" if math.isnan(r["median_r_vs_rmr"]) else f"{r['median_r_vs_rmr']:.2f}"
         gh = "-" if r["gh_force_bw"] is None else f"{r['gh_force_bw']:.2f}"
         print(f"  {r['name']:<36} {r['solved']:>4}/{r['frames']:<3} {med:>9} {gh:>8} {r['max_reserve_Nm']:>7.3f}")
     return 0

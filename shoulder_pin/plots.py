@@ -236,8 +236,8 @@ def plot_olo_overview(path: str | Path, x: np.ndarray, mean_olo_deg: dict[str, n
         bar = fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02)
         bar.ax.tick_params(labelsize=7)
         bar.set_label(label, fontsize=7)
-    cbar = fig.axes[-2]
-    cbar.set_yticks([0, 90, 180, 270, 360])
+        if im is im1:
+            bar.set_ticks([0, 90, 180, 270, 360])
     fig.suptitle(title + "\n" + PHI_REFERENCE, fontsize=8)
     return _save(fig, path)
 

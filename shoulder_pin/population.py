@@ -159,11 +159,9 @@ def scale_model(model: Model, subject: Subject, folder: str | Path | None = None
     geometry = out / "geometry"
     write_scaled_model(model.urdf_path, model.muscles_path, geometry, factors, ratio, label=subject.name)
     scaled_geometry = load_model(geometry / "shoulder.urdf", body_mass=mass)
-    before = model.muscle_lengths(model.rhythm_posture(0.0)) if isinstance(model, ShoulderModel) else None
-    if before is None:
+    if not isinstance(model, ShoulderModel):
         raise OptionError("scale_model needs a ShoulderModel (load_model())")
-    after = scaled_geometry.muscle_lengths(scaled_geometry.rhythm_posture(0.0))
-    length_ratio = dict(zip(model.muscle_names, (after / before).tolist()))
+    length_ratio = rest_length_ratio(model, scaled_geometry, model.muscle_names)
     write_scaled_model(model.urdf_path, model.muscles_path, out, factors, ratio, length_ratio=length_ratio,
                        force_scaling=subject.force_scaling, label=subject.name)
     return load_model(out / "shoulder.urdf", body_mass=mass)
@@ -209,6 +207,13 @@ def population_olo(model: Model, subjects: Sequence[Subject], elevations: Sequen
     write_text_atomic(out / "population.json", json.dumps(to_jsonable(summary), indent=1, allow_nan=False))
     write_text_atomic(out / "population.csv", "".join(",".join(map(str, r)) + "\n" for r in rows))
     return summary
+
+
+def rest_length_ratio(before: ShoulderModel, after: ShoulderModel, names: Sequence[str]) -> dict[str, float]:
+    """Per muscle of ``names``: its musculotendon length at the rest posture (the rhythm at 0°) in ``after`` over
+    that in ``before`` — how OpenSim's scale tool scales fibre and tendon slack lengths."""
+    lengths = [dict(zip(m.muscle_names, m.muscle_lengths(m.rhythm_posture(0.0)).tolist())) for m in (before, after)]
+    return {n: lengths[1][n] / lengths[0][n] for n in names}
 
 
 def fitted_scale_factors(reference: Model, subject: Model, min_points: int = 3) -> dict[str, np.ndarray]:
@@ -268,14 +273,12 @@ def write_supplement_for(model_dir: str | Path, reference: ShoulderModel | None 
     chosen.update({b: arm for b in ("humerus", "ulna", "radius", "hand")})
     f = scale_factors(chosen)
     label = f"the model in {out.name} (girdle factors fitted to its muscle points and joint centres, arm by its length)"
-    names = [m.name for m in ref.muscles if m.name not in set(subject.muscle_names)]
+    source_names = set(subject.muscle_names)
+    names = [n for n in ref.muscle_names if n not in source_names]  # the supplement's muscles
     with tempfile.TemporaryDirectory(prefix="shoulder_pin_supplement_") as tmp:
         scale_supplement(ref.supplement_path, Path(tmp), f, None, 1.0, label)
         geometry = load_model(out / "shoulder.urdf", supplement=Path(tmp) / "supplement.yaml")
-        rest_ref, rest_geo = ref.rhythm_posture(0.0), geometry.rhythm_posture(0.0)
-        before = dict(zip(ref.muscle_names, ref.muscle_lengths(rest_ref)))
-        after = dict(zip(geometry.muscle_names, geometry.muscle_lengths(rest_geo)))
-    length_ratio = {n: after[n] / before[n] for n in names}
+        length_ratio = rest_length_ratio(ref, geometry, names)
     path = scale_supplement(ref.supplement_path, out, f, length_ratio, 1.0, label)
     load_model(out / "shoulder.urdf")  # the written supplement loads with the model
     return path, f

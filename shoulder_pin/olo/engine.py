@@ -155,10 +155,9 @@ class Engine:
 
     def __enter__(self) -> Engine:
         t0 = time.perf_counter()
-        if self.kind == "dask":
-            # registered before a LocalCluster forks its workers: a forked worker inherits the built model
-            # (copy-on-write) and finds it under its hash instead of rebuilding it from the bytes (~1.5 s)
-            model_spec(self.model)
+        # made (and the model registered) before a LocalCluster forks its workers: a forked worker inherits the
+        # built model (copy-on-write) and finds it under its hash instead of rebuilding it from the bytes (~1.5 s)
+        own_spec = model_spec(self.model) if self.kind == "dask" else None
         if self.kind == "dask" and self.client is None:
             from distributed import Client, LocalCluster
 
@@ -185,11 +184,8 @@ class Engine:
             self._own_client = True
         if self.kind == "dask":
             self.address = str(self.client.scheduler.address)
-            spec = self._spec_of(self.model)
             # every worker builds the model now, while this process goes on (not waited for)
-            for addr in self.client.scheduler_info(n_workers=-1)["workers"]:
-                self._warm.append(self.client.submit(_warm, spec, workers=[addr], pure=False,
-                                                     key=f"warm-{addr}-{id(self)}"))  # kept: a dropped future is cancelled
+            self._on_every_worker(_warm, self._spec_of(self.model, own_spec))
         elif self.kind == "processes":
             self._pool = model_pool(self.model, self.workers)
         self.startup_s = time.perf_counter() - t0
@@ -217,9 +213,10 @@ class Engine:
             return max(1, len(self.client.scheduler_info(n_workers=-1)["workers"]))
         return 1 if self.kind == "serial" else self.workers
 
-    def _spec_of(self, model: Model) -> Any:
-        """The scattered :class:`ModelSpec` future of ``model`` (sent to every worker once, on first use)."""
-        spec = model_spec(model)
+    def _spec_of(self, model: Model, spec: ModelSpec | None = None) -> Any:
+        """The scattered :class:`ModelSpec` future of ``model`` (sent to every worker once, on first use);
+        ``spec``: its spec if already made."""
+        spec = spec if spec is not None else model_spec(model)
         fut = self._spec_futures.get(spec.sha256)
         if fut is None:
             fut = self._spec_futures[spec.sha256] = self.client.scatter(spec, broadcast=True, hash=False)
@@ -268,9 +265,13 @@ class Engine:
         import that later tasks need, done while the other workers finish the last chunks); nothing for the
         process pool or serially. Not waited for."""
         if self.kind == "dask" and self.client is not None:
-            for addr in self.client.scheduler_info(n_workers=-1)["workers"]:  # one task pinned to each worker
-                self._warm.append(self.client.submit(fn, workers=[addr], pure=False, priority=-1000,
-                                                     key=f"preload-{getattr(fn, '__name__', 'fn')}-{addr}-{id(self)}"))
+            self._on_every_worker(fn, priority=-1000)
+
+    def _on_every_worker(self, fn: Callable[..., Any], *args: Any, priority: int = 0) -> None:
+        """One task ``fn(*args)`` pinned to each Dask worker; the futures are kept (a dropped one is cancelled)."""
+        for addr in self.client.scheduler_info(n_workers=-1)["workers"]:
+            self._warm.append(self.client.submit(fn, *args, workers=[addr], pure=False, priority=priority,
+                                                 key=f"{getattr(fn, '__name__', 'task')}-{addr}-{id(self)}"))
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         """A plain task (no model) on a Dask worker or the pool; a finished stand-in when serial."""

@@ -111,11 +111,17 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
     per_muscle = {name: np.empty((len(postures), n_masses), dtype=object) for name in muscles}
     phi = orientations(step_deg, options.get("phi_deg"))
 
-    want_plots = plots not in (False, "none")
+    if plots not in (True, False, "auto", "all", "none"):
+        from shoulder_pin.errors import OptionError
+
+        raise OptionError(f"plots: True/'all', False/'none' or 'auto' (≤ {AUTO_PLOT_MUSCLES} muscles), got {plots!r}")
+    skipped = plots == "auto" and len(muscles) > AUTO_PLOT_MUSCLES
+    plots = plots in (True, "all") or (plots == "auto" and not skipped)
+    overview = plots or skipped  # the one-page overview of every muscle: whenever plots are not off
     preloaded: list[bool] = []
 
     def analyse(i: int, acts: np.ndarray) -> None:  # one posture's OLOs, while the workers compute the others
-        if want_plots and not preloaded:  # every chunk is queued by now: matplotlib loads as a worker runs dry
+        if overview and not preloaded:  # every chunk is queued by now: matplotlib loads as a worker runs dry
             preloaded.append(True)
             engine.preload(_import_plotting)
         curves = np.stack([group_activation(model, acts, name) for name in muscles])  # (muscles, masses, φ)
@@ -130,17 +136,10 @@ def olo_report(model: Model, postures: Sequence[Posture], elevations: Sequence[f
                               "phi_reference": "humerus X axis projected normal to the long axis (GH → elbow); "
                                                "φ right-handed about the long axis",
                               "resumed_postures": study.resumed, "muscles": {}}
-    if plots not in (True, False, "auto", "all", "none"):
-        from shoulder_pin.errors import OptionError
-
-        raise OptionError(f"plots: True/'all', False/'none' or 'auto' (≤ {AUTO_PLOT_MUSCLES} muscles), got {plots!r}")
-    skipped = plots == "auto" and len(muscles) > AUTO_PLOT_MUSCLES
-    plots = plots in (True, "all") or (plots == "auto" and not skipped)
     report["plots"] = ("olo_overview.png and two PNGs per muscle" if plots else
                        f"olo_overview.png; the two PNGs per muscle are skipped for {len(muscles)} muscles (more than "
                        f"{AUTO_PLOT_MUSCLES}): --all-plots renders them, also later with --resume (no QP is recomputed)"
                        if skipped else "off")
-    overview = plots or skipped  # the one-page overview of every muscle: whenever plots are not off
     n_files = 2 + int(overview) + (2 * len(muscles) if plots else 0)
     written = 0
     rows = []

@@ -368,10 +368,10 @@ def olo_cluster(model: Model, trajectory: Sequence[Posture], muscle: str, masses
     per = np.full((n_post, n_mass), np.nan)
     several = np.zeros(n_post, bool)
     origins, dirs = np.zeros((n_post, 3)), np.full((n_post, 3), np.nan)
-    all_sweeps = []
+    first_sweeps = []  # each posture's first sweep: its load frame (every load's is the same) orients the arrow
     for i, posture in enumerate(trajectory):
         pose_sweeps = sweeps[i] if sweeps is not None else sweep_many(model, posture, masses, step_deg=step_deg, **options)
-        all_sweeps.append(pose_sweeps)
+        first_sweeps.append(pose_sweeps[0])
         for j, sw in enumerate(pose_sweeps):
             res = results[i, j] if results is not None else optimal_load_orientation(sw, muscle, model)
             if res.valid and res.olo_deg is not None:
@@ -380,7 +380,7 @@ def olo_cluster(model: Model, trajectory: Sequence[Posture], muscle: str, masses
         origins[i] = pose_sweeps[0].elbow_point
     means, spreads = circular_mean_and_spread_rows(per)
     for k in np.flatnonzero(np.isfinite(means)).tolist():
-        dirs[k] = _direction_at(all_sweeps[k][0], float(means[k]))
+        dirs[k] = _direction_at(first_sweeps[k], float(means[k]))
     ok = np.isfinite(means)
     fitted = np.full(len(trajectory), np.nan)
     if ok.sum() >= 2:

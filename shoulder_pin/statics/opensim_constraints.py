@@ -67,16 +67,22 @@ def _sc_coordinates(jm: JointMap) -> list[str]:
     return [c for c, _s, _i in jm.joints["sc"]["functions"] if c is not None]
 
 
+def _partials(fn, x: np.ndarray) -> list[np.ndarray]:
+    """∂fn/∂x_i for every i by central differences (step :data:`_FD_STEP`); ``fn`` returns an array."""
+    out = []
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = _FD_STEP
+        out.append((fn(x + e) - fn(x - e)) / (2 * _FD_STEP))
+    return out
+
+
 def _fit(residual, x0: np.ndarray) -> np.ndarray:
     """Gauss–Newton on ``residual(x)`` (central-difference Jacobian) from ``x0``."""
     x = np.array(x0, dtype=float)
     for _ in range(_GN_ITER):
         r = residual(x)
-        J = np.empty((r.size, x.size))
-        for i in range(x.size):
-            e = np.zeros(x.size)
-            e[i] = _FD_STEP
-            J[:, i] = (residual(x + e) - residual(x - e)) / (2 * _FD_STEP)
+        J = np.column_stack(_partials(residual, x))
         step = np.linalg.lstsq(J, -r, rcond=None)[0]
         x += step
         if not np.all(np.isfinite(x)):
@@ -123,12 +129,9 @@ def opensim_constraint_wrenches(model: Model, R_bodies: np.ndarray, t_bodies: np
     R_st, p_st = st_pose(theta)
     # the ST joint's four twists (thorax frame): ω_i and the velocity of shoulder_pin's scapula origin
     motions = np.empty((4, 6))
-    for i in range(4):
-        e = np.zeros(4)
-        e[i] = _FD_STEP
-        (Rp, pp), (Rm, pm) = st_pose(theta + e), st_pose(theta - e)
-        omega = _vee((Rp - Rm) / (2 * _FD_STEP) @ R_st.T)
-        v = (pp - pm) / (2 * _FD_STEP) + np.cross(omega, p_scap - p_st)
+    for i, d in enumerate(_partials(lambda t: np.concatenate([a.ravel() for a in st_pose(t)]), theta)):
+        omega = _vee(d[:9].reshape(3, 3) @ R_st.T)
+        v = d[9:] + np.cross(omega, p_scap - p_st)
         motions[i] = np.concatenate([v, _LENGTH * omega])
     # wrenches y = (f, n / L) with f·v + n·ω = 0 for all four: the two right singular vectors of the null space
     basis = np.linalg.svd(motions)[2][4:]
@@ -136,11 +139,7 @@ def opensim_constraint_wrenches(model: Model, R_bodies: np.ndarray, t_bodies: np
     st_couple = (_LENGTH * basis[:, 3:]) @ R0.T
     # the SC joint: the clavicle turns about ω_1 and ω_2 only; the couple about ω_1 × ω_2 does no work
     R_sc = sc_rotation(sc)
-    omegas = []
-    for i in range(len(sc_names)):
-        e = np.zeros(len(sc_names))
-        e[i] = _FD_STEP
-        omegas.append(_vee((sc_rotation(sc + e) - sc_rotation(sc - e)) / (2 * _FD_STEP) @ R_sc.T))
+    omegas = [_vee(d.reshape(3, 3) @ R_sc.T) for d in _partials(lambda v: sc_rotation(v).ravel(), sc)]
     axis = np.cross(omegas[0], omegas[1])
     axis /= np.linalg.norm(axis)
     rot_res = max(float(np.linalg.norm(pin.log3(R_scap.T @ R_st))), float(np.linalg.norm(sc_residual(sc))))

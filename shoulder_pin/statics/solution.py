@@ -305,22 +305,11 @@ def largest_load_scale(problem: StaticProblem, *, bisection_steps: int = 20) -> 
     the feasible set is thin), the largest scale the QP solves is found by bisection on [0, s*]
     (``bisection_steps`` halvings), so the reported scale is one at which the pose QP is solved.
     """
-    qp = problem.qp
-    if problem.b_load is None or problem.u_load is None or not np.any(problem.b_load) and not np.any(problem.u_load):
+    if not _has_loads(problem):
         return None
-    b0 = qp.b - problem.b_load
-    A_eq = np.hstack([qp.A, -problem.b_load[:, None]])
-    A_ub = b_ub = None
-    if qp.n_in:
-        u0 = qp.u - problem.u_load
-        A_ub, b_ub = np.hstack([qp.C, -problem.u_load[:, None]]), u0
-    c = np.zeros(qp.n + 1)
-    c[-1] = -1.0
-    bounds = (np.append(qp.lb, 0.0), np.append(qp.ub, 1e6))
-    res = solve_lp(c, A_eq, b0, A_ub, b_ub, bounds)
-    if res.status != "optimal" or not np.isfinite(res.x[-1]):
+    upper = _load_scale_lp(problem, largest=True)
+    if upper is None:
         return 0.0
-    upper = float(res.x[-1])
     if upper <= 0.0 or _feasible_at_scale(problem, upper):
         return upper
     lo, hi = 0.0, upper
@@ -338,15 +327,25 @@ def largest_load_scale(problem: StaticProblem, *, bisection_steps: int = 20) -> 
 def smallest_load_scale(problem: StaticProblem) -> float | None:
     """Smallest s ≥ 0 at which the loads scaled by s can be carried, by an LP in (x, s) (the feasible scales
     form an interval); None if the pose has no loads or no scale is feasible."""
+    return _load_scale_lp(problem, largest=False) if _has_loads(problem) else None
+
+
+def _has_loads(problem: StaticProblem) -> bool:
+    return not (problem.b_load is None or problem.u_load is None
+                or not np.any(problem.b_load) and not np.any(problem.u_load))
+
+
+def _load_scale_lp(problem: StaticProblem, *, largest: bool) -> float | None:
+    """The largest (or smallest) load scale s in [0, 1e6] of an LP in (x, s): A x = b0 + s b_load,
+    C x ≤ u0 + s u_load, the QP's bounds; None when the LP has no finite answer."""
     qp = problem.qp
-    if problem.b_load is None or problem.u_load is None or not np.any(problem.b_load) and not np.any(problem.u_load):
-        return None
+    assert problem.b_load is not None and problem.u_load is not None
     A_eq = np.hstack([qp.A, -problem.b_load[:, None]])
     A_ub = b_ub = None
     if qp.n_in:
         A_ub, b_ub = np.hstack([qp.C, -problem.u_load[:, None]]), qp.u - problem.u_load
     c = np.zeros(qp.n + 1)
-    c[-1] = 1.0
+    c[-1] = -1.0 if largest else 1.0
     res = solve_lp(c, A_eq, qp.b - problem.b_load, A_ub, b_ub, (np.append(qp.lb, 0.0), np.append(qp.ub, 1e6)))
     return float(res.x[-1]) if res.status == "optimal" and np.isfinite(res.x[-1]) else None
 
